@@ -79,6 +79,7 @@ COMPILE_CACHED_BAR = 2.0
 # each one is reported in. ``face_fluxes`` is split by its ``axis`` argument.
 STAGE_KERNELS = {
     "load_tile": "load (state -> tiles)",
+    "tile_velocity": "load (state -> tiles)",
     "max_signal_rate": "dt (max signal rate)",
     "lagrangian_predictor": "predictor",
     "lagrangian_corrector": "corrector",

@@ -64,7 +64,8 @@ def test_working_arrays_count_each_buffer_once():
     # The midpoint tiles are the predictor's, reused: one buffer, counted once.
     pair = {work["_eta_m"].get("alias_of"), work["_hp"].get("alias_of")}
     assert pair in ({None, "_eta_m"}, {None, "_hp"})
-    unique = {id(v): v.nbytes for v in private.values()}
+    # one entry per buffer (the uint8 view of the closed mask shares its bytes)
+    unique = {v.__array_interface__["data"][0]: v.nbytes for v in private.values()}
     assert sum(a["nbytes"] for a in work.values()) == sum(unique.values())
     assert "depth" not in work and "depth" in [a["name"] for a in bench.state_arrays(s)]
 

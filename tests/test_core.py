@@ -481,3 +481,29 @@ def test_bad_time_controls(bad):
     s.run_until(1.0)
     with pytest.raises(ValueError, match="cannot run backwards"):
         s.run_until(0.5)
+
+
+def test_cbrt_positive_matches_libm_to_two_ulp_over_its_range():
+    from bmi_cspk.core.forces import cbrt_positive
+
+    x = np.exp(np.random.default_rng(7).uniform(math.log(2.0**-189), math.log(2.0**189), 20000))
+    x = np.concatenate([x, [1.0, 8.0, 0.125, 27.0, 1e-30, 1e4, 7.999999999999999, 2.0**-189]])
+    got = np.array([cbrt_positive(v) for v in x])
+    np.testing.assert_allclose(got, np.cbrt(x), rtol=4.5e-16, atol=0.0)
+    assert cbrt_positive(0.0) == 0.0 and cbrt_positive(-1.0) == 0.0
+
+
+def test_inverse_depth_is_one_over_h_when_wet_and_bounded_when_thin():
+    from bmi_cspk.core.forces import inverse_depth, velocity
+
+    h_dry = 1e-3
+    for h in (1e-3, 0.5, 1.0, 7.3, 1234.5):
+        assert inverse_depth(h, h_dry) == pytest.approx(1.0 / h, rel=1e-15)
+        assert velocity(h, 2.0 * h, h_dry) == 2.0  # exact division where wet
+    assert inverse_depth(0.0, h_dry) == 0.0 and velocity(0.0, 1.0, h_dry) == 0.0
+    # below h_dry both follow Kurganov-Petrova's sqrt(2) h / sqrt(h^4 + h_dry^4)
+    for h in (1e-9, 1e-6, 5e-4):
+        kp = math.sqrt(2.0) * h / math.sqrt(h**4 + h_dry**4)
+        assert inverse_depth(h, h_dry) == pytest.approx(kp, rel=1e-15)
+        assert velocity(h, 1.0, h_dry) == pytest.approx(kp, rel=1e-15)
+        assert inverse_depth(h, h_dry) < 1.0 / h

@@ -32,7 +32,6 @@ stop a flow within a step but never reverse it.
 
 import math
 
-import numpy as np
 from numba import njit
 
 RHO_WATER = 1000.0
@@ -42,51 +41,108 @@ WIND_DRAG = 1.3e-3  # C_D of the 10 m wind, a usual bulk value
 FRICTION_NONE, FRICTION_MANNING, FRICTION_CHEZY = 0, 1, 2
 
 
-@njit(cache=True)
-def velocity(h, hu, h_dry):
-    """``hu / h``, desingularised below ``h_dry`` (Kurganov & Petrova 2007),
-    so thin cells cannot produce huge speeds."""
-    if h >= h_dry:
-        return hu / h
-    if h <= 0.0:
-        return 0.0
+# Every helper here is written without branches (selects only) and inlined
+# into the sub-step kernels, so that their cell loops vectorise; a masked-out
+# division by zero gives inf or NaN there instead of raising.
+FAST = {"cache": True, "error_model": "numpy", "inline": "always"}
+
+
+@njit(**FAST)
+def inverse_depth(h, h_dry):
+    """``1 / h``, desingularised below ``h_dry`` (Kurganov & Petrova 2007):
+    ``sqrt(2) h / sqrt(h^4 + max(h^4, h_dry^4))``, so thin cells cannot
+    produce huge speeds and a dry cell (``h = 0``) gives 0. One square root
+    and one division, for every depth."""
+    h2 = h * h
     e2 = h_dry * h_dry
-    return math.sqrt(2.0) * h * hu / math.sqrt(h * h * h * h + e2 * e2)
+    h4 = h2 * h2
+    return math.sqrt(2.0) * h / math.sqrt(h4 + max(h4, e2 * e2))
 
 
-@njit(cache=True)
+@njit(**FAST)
+def velocity(h, hu, h_dry):
+    """``hu / h``, desingularised below ``h_dry`` (Kurganov & Petrova 2007):
+    ``sqrt(2) h hu / sqrt(h^4 + h_dry^4)``, so thin cells cannot produce huge
+    speeds. Exact division in wet cells (the velocities the Eulerian stage
+    transports); ``inverse_depth`` is the cheaper form for the forces."""
+    e2 = h_dry * h_dry
+    thin = math.sqrt(2.0) * h * hu / math.sqrt(h * h * h * h + e2 * e2)
+    return hu / h if h >= h_dry else (0.0 if h <= 0.0 else thin)
+
+
+# Range-reduction steps of ``cbrt_positive``: ``(2^3k, 2^k)`` for k = 32 ... 1
+# (module constants: a power computed in the kernel would be a call there,
+# which stops the vectoriser before it is folded).
+_CBRT_STEPS = tuple((2.0 ** (3 * k), 2.0**k) for k in (32, 16, 8, 4, 2, 1))
+_S32, _S16, _S8, _S4, _S2, _S1 = _CBRT_STEPS
+
+
+@njit(**FAST)
+def _cbrt_reduce(m, scale, step):
+    """One range-reduction step of ``cbrt_positive``: with ``step = (2^3k,
+    2^k)``, ``m`` is scaled by ``2^-3k`` when above ``2^3k`` and by ``2^3k``
+    when below ``2^-3k``, its cube root ``scale`` by ``2^+-k`` (exact powers
+    of two, no rounding)."""
+    big, root = step
+    up = m >= big
+    down = m * big < 1.0
+    m = m * (1.0 / big) if up else (m * big if down else m)
+    scale = scale * root if up else (scale * (1.0 / root) if down else scale)
+    return m, scale
+
+
+@njit(**FAST)
+def cbrt_positive(x):
+    """Cube root of ``x`` in ``[2^-189, 2^189]`` (1e-57 to 1e57) by arithmetic only (libm's cbrt
+    is a call the vectoriser cannot cross): range reduction to ``[1, 8)`` by
+    exact powers of two, a quartic first guess (5e-3) and two Halley steps
+    (cubic convergence: 1e-7, then round-off). ``x <= 0`` gives 0."""
+    m, scale = _cbrt_reduce(x, 1.0, _S32)
+    m, scale = _cbrt_reduce(m, scale, _S16)
+    m, scale = _cbrt_reduce(m, scale, _S8)
+    m, scale = _cbrt_reduce(m, scale, _S4)
+    m, scale = _cbrt_reduce(m, scale, _S2)
+    m, scale = _cbrt_reduce(m, scale, _S1)
+    low = m < 1.0
+    m = m * 8.0 if low else m
+    scale = scale * 0.5 if low else scale
+    y = 0.648113736 + m * (0.422924391 + m * (-0.0733267142 + m * (0.00796603547 - 0.000347020774 * m)))
+    y3 = y * y * y
+    y = y * (y3 + 2.0 * m) / (2.0 * y3 + m)
+    y3 = y * y * y
+    y = y * (y3 + 2.0 * m) / (2.0 * y3 + m)
+    return scale * y if x > 0.0 else 0.0
+
+
+@njit(**FAST)
 def friction_coefficient(kind, coef, h, speed, g):
-    """``k`` with ``H F_diss = -k HU`` (Manning: coef = n; Chezy: coef = C)."""
-    if kind == FRICTION_MANNING:
-        return g * coef * coef * speed / (h * np.cbrt(h))  # h^(4/3), cbrt is cheaper than pow
-    if kind == FRICTION_CHEZY:
-        return g * speed / (coef * coef * h)
-    return 0.0
+    """``k`` with ``H F_diss = -k HU`` (Manning: coef = n, ``k = g n^2 |U| /
+    h^(4/3)``; Chezy: coef = C, ``k = g |U| / (C^2 h)``); ``h > 0``."""
+    manning = kind == FRICTION_MANNING
+    num = g * speed * (coef * coef if manning else 1.0)
+    den = h * cbrt_positive(h) if manning else coef * coef * h
+    return num / den if kind != FRICTION_NONE else 0.0
 
 
-@njit(cache=True)
+@njit(**FAST)
 def apply_forces(hu_ss, hv_ss, hu_n, hv_n, h_hat, t, fx, fy, fric_kind, fric,
                  coriolis, wsx, wsy, visc_x, visc_y, g, h_dry):
     """One sub-step (16) or (19): ``HU = HU** + t F(H_hat, HU_hat)``.
 
     ``hu_ss, hv_ss`` is ``HU**`` after the pressure step, ``hu_n, hv_n`` the
     discharge at the start of the step, ``visc_x, visc_y`` the viscous
-    acceleration ``nu laplacian(U)``. Returns the new discharge.
+    acceleration ``nu laplacian(U)``. Returns the new discharge (zero where
+    ``h_hat <= 0``).
     """
-    if h_hat <= 0.0:
-        return 0.0, 0.0
     hu_hat = 0.5 * (hu_n + hu_ss)
     hv_hat = 0.5 * (hv_n + hv_ss)
-    ex = h_hat * (fx + visc_x)
-    ey = h_hat * (fy + visc_y)
-    if h_hat > h_dry:
-        ex += wsx / RHO_WATER
-        ey += wsy / RHO_WATER
-    k = 0.0
-    if fric_kind != FRICTION_NONE:
-        u = velocity(h_hat, hu_hat, h_dry)
-        v = velocity(h_hat, hv_hat, h_dry)
-        k = friction_coefficient(fric_kind, fric, h_hat, math.sqrt(u * u + v * v), g)
+    wet = h_hat > h_dry  # wind acts on water, not on a film
+    ex = h_hat * (fx + visc_x) + (wsx * (1.0 / RHO_WATER) if wet else 0.0)
+    ey = h_hat * (fy + visc_y) + (wsy * (1.0 / RHO_WATER) if wet else 0.0)
+    inv_h = inverse_depth(h_hat, h_dry)
+    u = hu_hat * inv_h
+    v = hv_hat * inv_h
+    k = friction_coefficient(fric_kind, fric, h_hat, math.sqrt(u * u + v * v), g)
     # Friction implicit, Coriolis by the trapezoidal rule over the sub-step:
     # (1 + t k) HU - c HV = HU** + t F_x + c HV^n, c = t f / 2 (and the same
     # for y), a 2x2 system whose rotation part is exact in energy.
@@ -95,7 +151,9 @@ def apply_forces(hu_ss, hv_ss, hu_n, hv_n, h_hat, t, fx, fy, fric_kind, fric,
     r1 = hu_ss + t * ex + c * hv_n
     r2 = hv_ss + t * ey - c * hu_n
     inv_det = 1.0 / (a * a + c * c)
-    return (a * r1 + c * r2) * inv_det, (a * r2 - c * r1) * inv_det
+    wet_cell = h_hat > 0.0
+    return ((a * r1 + c * r2) * inv_det if wet_cell else 0.0,
+            (a * r2 - c * r1) * inv_det if wet_cell else 0.0)
 
 
 def wind_stress(speed_x, speed_y):

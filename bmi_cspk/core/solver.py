@@ -354,6 +354,7 @@ class CsphTvd:
         padded = (ny + 2 * G, nx + 2 * G)
         tile = lambda: np.zeros(padded)  # noqa: E731
         self._h0, self._hu0, self._hv0, self._bp = tile(), tile(), tile(), tile()
+        self._u0, self._v0 = tile(), tile()
         self._hp, self._dxp, self._dyp = tile(), tile(), tile()
         self._h1, self._hu1, self._hv1, self._dx1, self._dy1 = tile(), tile(), tile(), tile(), tile()
         # The predictor's tiles are dead once the corrector has run: the
@@ -370,6 +371,8 @@ class CsphTvd:
         fill_ghosts(cl, self._halo_kinds, 1.0, 1.0)
         self._exchange(cl)
         self._closed_p = cl > 0.5
+        # the sub-step kernels read the mask as bytes (see ``stages``)
+        self._closed_u8 = self._closed_p.view(np.uint8)
 
     # ------------------------------------------------------------- properties
     @property
@@ -549,7 +552,10 @@ class CsphTvd:
     def _advance(self, tau):
         g, hd, dx, dy = self.gravity, self.dry_depth, self.dx, self.dy
         fric = self.chezy if self._fric_kind == FRICTION_CHEZY else self.manning_n
-        common = (self._h0, self._hu0, self._hv0, self._bp, self._closed_p, self.source,
+        # U^n over the padded tile, from the filled halos: no fill of its own
+        stages.tile_velocity(self._h0, self._hu0, self._hv0, hd, self._u0, self._v0)
+        common = (self._h0, self._hu0, self._hv0, self._u0, self._v0, self._bp, self._closed_u8,
+                  self.source,
                   self.force_x, self.force_y, self._fric_kind, fric, self.coriolis,
                   self.wind_stress_x, self.wind_stress_y, self.viscosity, self._wx, self._wy)
         stages.lagrangian_predictor(tau, *common, g, hd, dx, dy, self._hp, self._dxp, self._dyp,

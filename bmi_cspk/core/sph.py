@@ -41,32 +41,31 @@ from numba import njit
 REAL, WALL, WATERFALL = 0, 1, 2
 
 
-@njit(cache=True)
+# The helpers below sit in the sub-step loops and are inlined there; written
+# with selects only, so that those loops vectorise.
+FAST = {"cache": True, "error_model": "numpy", "inline": "always"}
+
+
+@njit(**FAST)
 def cubic_spline_dwds(s):
     """Shape of dW/ds for Monaghan's cubic spline (constant factor dropped)."""
-    if s < 1.0:
-        return s * (2.25 * s - 3.0)
-    if s < 2.0:
-        t = 2.0 - s
-        return -0.75 * t * t
-    return 0.0
+    t = 2.0 - s
+    return s * (2.25 * s - 3.0) if s < 1.0 else (-0.75 * t * t if s < 2.0 else 0.0)
 
 
-@njit(cache=True)
+@njit(**FAST)
 def kernel_gradient(rx, ry, inv_hs):
     """``grad_i W(|r|)`` for ``r = r_i - r_k`` (unnormalised, see ``lattice_weights``)."""
     r = math.sqrt(rx * rx + ry * ry)
-    if r <= 0.0:
-        return 0.0, 0.0
     f = cubic_spline_dwds(r * inv_hs) * inv_hs / r
-    return f * rx, f * ry
+    return (f * rx if r > 0.0 else 0.0), (f * ry if r > 0.0 else 0.0)
 
 
-@njit(cache=True)
+@njit(**FAST)
 def classify_neighbour(eta_i, b_i, eta_k, b_k, closed_k):
-    """The paper's virtual-particle rule for piecewise-constant ``b, eta``
-    (selects, no branches: it sits in loops that vectorise)."""
-    return WALL if (closed_k or eta_i < b_k) else (WATERFALL if eta_k < b_i else REAL)
+    """The paper's virtual-particle rule for piecewise-constant ``b, eta``."""
+    wall = (closed_k != 0) | (eta_i < b_k)  # no ``or``: its copies count as aliases
+    return WALL if wall else (WATERFALL if eta_k < b_i else REAL)
 
 
 def lattice_weights(dx, dy):

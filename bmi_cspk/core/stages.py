@@ -19,10 +19,10 @@ import math
 
 from numba import njit, prange
 
-from .boundaries import G, PERIODIC
+from .boundaries import PERIODIC, G
 from .fluxes import face_fluxes  # noqa: F401  (stage 2, re-exported for the solver)
-from .forces import apply_forces, velocity
-from .sph import WALL, WATERFALL, classify_neighbour, kernel_gradient
+from .forces import apply_forces, inverse_depth, velocity
+from .sph import REAL, WALL, WATERFALL, classify_neighbour, kernel_gradient
 
 # Largest particle displacement, as a fraction of the cell: the time step (26)
 # keeps |displacement| <= K h / 4, this only guards against a force spike.
@@ -32,13 +32,20 @@ MAX_DISPLACEMENT = 0.4
 POSITIVITY_MARGIN = 1e-12
 
 
-@njit(parallel=True, cache=True)
+# The cell loops below are written without branches (selects only) and call
+# inlined helpers, so that LLVM vectorises them; ``error_model="numpy"`` lets
+# a masked-out division by zero give inf or NaN instead of raising.
+KERNEL = {"parallel": True, "cache": True, "error_model": "numpy", "_nrt": False}
+
+
+@njit(**KERNEL)
 def load_tile(depth, hu, hv, bed, closed, h0, hu0, hv0, bp, bad):
     """Copy the state into the physical part of the tiles and check it.
 
     ``bad[j]`` counts, per row, active cells whose bed is not finite, whose
     depth is negative or not finite, or whose discharge is not finite; the
-    caller raises. Closed cells get a finite bed (they are never read as water).
+    caller raises. Closed cells get zero water and a finite bed (they are
+    never read as water).
     """
     ny, nx = depth.shape
     for j in prange(ny):
@@ -47,20 +54,26 @@ def load_tile(depth, hu, hv, bed, closed, h0, hu0, hv0, bp, bad):
             jj, ii = j + G, i + G
             h = depth[j, i]
             b = bed[j, i]
-            if closed[jj, ii]:
-                h0[jj, ii] = 0.0
-                hu0[jj, ii] = 0.0
-                hv0[jj, ii] = 0.0
-                bp[jj, ii] = b if math.isfinite(b) else 0.0
-                continue
-            if not (math.isfinite(b) and math.isfinite(h) and h >= 0.0
-                    and math.isfinite(hu[j, i]) and math.isfinite(hv[j, i])):
-                nbad += 1
-            h0[jj, ii] = h
-            hu0[jj, ii] = hu[j, i]
-            hv0[jj, ii] = hv[j, i]
-            bp[jj, ii] = b
+            cl = closed[jj, ii]
+            ok = (math.isfinite(b) and math.isfinite(h) and h >= 0.0
+                  and math.isfinite(hu[j, i]) and math.isfinite(hv[j, i]))
+            nbad += 0 if (ok or cl) else 1
+            h0[jj, ii] = 0.0 if cl else h
+            hu0[jj, ii] = 0.0 if cl else hu[j, i]
+            hv0[jj, ii] = 0.0 if cl else hv[j, i]
+            bp[jj, ii] = b if math.isfinite(b) else 0.0
         bad[j] = nbad
+
+
+@njit(**KERNEL)
+def tile_velocity(h0, hu0, hv0, h_dry, u0, v0):
+    """``U^n`` over the whole padded tile (its halo already filled), read by
+    both sub-steps: the particles' starting velocity and the viscous term."""
+    nyp, nxp = h0.shape
+    for jj in prange(nyp):
+        for ii in range(nxp):
+            u0[jj, ii] = velocity(h0[jj, ii], hu0[jj, ii], h_dry)
+            v0[jj, ii] = velocity(h0[jj, ii], hv0[jj, ii], h_dry)
 
 
 @njit(parallel=True, cache=True)
@@ -90,49 +103,60 @@ def max_signal_rate(h0, hu0, hv0, closed, dx, dy, g, h_dry, row_max):
         row_max[j] = r
 
 
-@njit(cache=True)
-def _viscous_acceleration(h0, hu0, hv0, jj, ii, nu, dx, dy, h_dry):
-    """``nu laplacian(U)`` at the start of the step (5-point stencil)."""
-    if nu == 0.0:
-        return 0.0, 0.0
-    u = velocity(h0[jj, ii], hu0[jj, ii], h_dry)
-    v = velocity(h0[jj, ii], hv0[jj, ii], h_dry)
-    lx = ly = 0.0
-    for dj, di, inv2 in ((0, 1, 1.0 / (dx * dx)), (0, -1, 1.0 / (dx * dx)),
-                         (1, 0, 1.0 / (dy * dy)), (-1, 0, 1.0 / (dy * dy))):
-        hk = h0[jj + dj, ii + di]
-        lx += (velocity(hk, hu0[jj + dj, ii + di], h_dry) - u) * inv2
-        ly += (velocity(hk, hv0[jj + dj, ii + di], h_dry) - v) * inv2
-    return nu * lx, nu * ly
+# The sub-step kernels read the closed mask as ``uint8`` and combine
+# conditions with ``&``/``|``, never ``and``/``or``: numba's alias analysis
+# counts a boolean loaded from an array, or copied by ``and``/``or``, as a
+# possible alias, and one alias withdraws the no-alias promise from the whole
+# parallel loop, which then cannot vectorise (too many run-time overlap
+# checks). Their helpers take the neighbours' values as scalars.
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def _laplacian(c, east, west, north, south, ax, ay):
+    """5-point Laplacian with ``ax = 1/dx^2``, ``ay = 1/dy^2``."""
+    return ((east - c) + (west - c)) * ax + ((north - c) + (south - c)) * ay
+
+
+@njit(cache=True, inline="always")
 def _clamp(d, limit):
     return max(-limit, min(limit, d))
 
 
 @njit(cache=True, inline="always")
-def _finish_substep(t, tau, j, i, jj, ii, h_end, hu_ss, hv_ss, h0, hu0, hv0, fx, fy,
-                    fric_kind, fric, coriolis, wsx, wsy, nu, g, h_dry, dx, dy):
+def _sink_limited(sigma, h, tau):
+    """The source rate, a sink taking at most the water there."""
+    return max(sigma, -h / tau)
+
+
+@njit(cache=True, inline="always")
+def _finish_substep(t, tau, h_end, hu_ss, hv_ss, h, hu_n, hv_n, u_n, v_n, visc_x, visc_y,
+                    fx, fy, fric_kind, fric, coriolis, wsx, wsy, g, h_dry, max_dx, max_dy):
     """The part a predictor (``t = tau/2``) and a corrector (``t = tau``)
     sub-step share after the pressure step ``HU**``: the forces (16)/(19) at
     ``H_hat = (H^n + h_end) / 2`` and the particle's displacement at
-    ``t + tau/2``, ``tau/4 (U(t) + U^n)`` (the midpoint of (20)).
-    Returns ``(hu, hv, dx, dy)``."""
-    h = h0[jj, ii]
-    vx, vy = _viscous_acceleration(h0, hu0, hv0, jj, ii, nu, dx, dy, h_dry)
-    hu, hv = apply_forces(hu_ss, hv_ss, hu0[jj, ii], hv0[jj, ii], 0.5 * (h + h_end), t,
-                          fx[j, i], fy[j, i], fric_kind, fric[j, i], coriolis, wsx[j, i],
-                          wsy[j, i], vx, vy, g, h_dry)
-    u_n = velocity(h, hu0[jj, ii], h_dry)
-    v_n = velocity(h, hv0[jj, ii], h_dry)
-    disp_x = _clamp(0.25 * tau * (velocity(h_end, hu, h_dry) + u_n), MAX_DISPLACEMENT * dx)
-    disp_y = _clamp(0.25 * tau * (velocity(h_end, hv, h_dry) + v_n), MAX_DISPLACEMENT * dy)
-    return hu, hv, disp_x, disp_y
+    ``t + tau/2``, ``tau/4 (U(t) + U^n)`` (the midpoint of (20)), clamped to
+    ``max_dx, max_dy``. ``h, hu_n, hv_n, u_n, v_n`` is the cell at the start
+    of the step. Returns ``(hu, hv, dx, dy)``."""
+    hu, hv = apply_forces(hu_ss, hv_ss, hu_n, hv_n, 0.5 * (h + h_end), t, fx, fy, fric_kind,
+                          fric, coriolis, wsx, wsy, visc_x, visc_y, g, h_dry)
+    inv_h = inverse_depth(h_end, h_dry)
+    return (hu, hv, _clamp(0.25 * tau * (hu * inv_h + u_n), max_dx),
+            _clamp(0.25 * tau * (hv * inv_h + v_n), max_dy))
 
 
-@njit(parallel=True, cache=True)
-def lagrangian_predictor(tau, h0, hu0, hv0, bp, closed, source, fx, fy,
+@njit(cache=True, inline="always")
+def _static_term(h_k, b_k, closed_k, w_k, eta_i, b_i):
+    """One neighbour's term of the predictor's gradient (13) with the
+    particles at the centres (weight ``w_k``): the surface difference to a
+    real neighbour, ``b_i - eta_i = -H_i`` to a waterfall, nothing to a wall."""
+    eta_k = h_k + b_k
+    kind = classify_neighbour(eta_i, b_i, eta_k, b_k, closed_k)
+    d = (b_i - eta_i) if kind == WATERFALL else (eta_k - eta_i)
+    return 0.0 if kind == WALL else d * w_k
+
+
+@njit(**KERNEL)
+def lagrangian_predictor(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
                          fric_kind, fric, coriolis, wsx, wsy, nu, wx, wy,
                          g, h_dry, dx, dy, hp, dxp, dyp, bad):
     """Predictor (14)-(16): particles at the centres move to ``t + tau/2``.
@@ -143,54 +167,83 @@ def lagrangian_predictor(tau, h0, hu0, hv0, bp, closed, source, fx, fy,
     ``wx, wy``. ``bad[j]`` counts the active cells of row j whose inputs
     (source, forces, friction, wind) are not finite, checked here where they
     are read anyway; only work tiles are written, so the caller can raise with
-    the state untouched.
+    the state untouched. ``closed`` is the mask as ``uint8``; ``u0, v0`` is
+    ``U^n`` (``tile_velocity``).
     """
     nyp, nxp = h0.shape
     ny, nx = nyp - 2 * G, nxp - 2 * G
     half = 0.5 * tau
+    ax = 1.0 / (dx * dx)
+    ay = 1.0 / (dy * dy)
+    max_dx = MAX_DISPLACEMENT * dx
+    max_dy = MAX_DISPLACEMENT * dy
     for j in prange(ny):
         nbad = 0
         for i in range(nx):
             jj, ii = j + G, i + G
-            if closed[jj, ii]:
-                hp[jj, ii] = 0.0
-                dxp[jj, ii] = 0.0
-                dyp[jj, ii] = 0.0
-                continue
-            if not (math.isfinite(source[j, i] + fx[j, i] + fy[j, i] + wsx[j, i] + wsy[j, i])
-                    and fric[j, i] >= 0.0 and math.isfinite(fric[j, i])):
-                nbad += 1
+            ok = (math.isfinite(source[j, i] + fx[j, i] + fy[j, i] + wsx[j, i] + wsy[j, i])
+                  & (fric[j, i] >= 0.0) & math.isfinite(fric[j, i]))
+            nbad += 0 if (ok | (closed[jj, ii] != 0)) else 1
             h = h0[jj, ii]
-            sigma = max(source[j, i], -h / tau)  # a sink takes at most what is there
+            sigma = _sink_limited(source[j, i], h, tau)
             h_half = h + half * sigma
-            hp[jj, ii] = h_half
             b_i = bp[jj, ii]
             eta_i = h + b_i
+            # The 3x3 block written out, so that the cell loop is innermost
+            # and vectorises (summed in the order of a loop over rows).
             gx = gy = 0.0
-            if h > 0.0:
-                for a in range(3):
-                    for c in range(3):
-                        if a == 1 and c == 1:
-                            continue
-                        kj, ki = jj + a - 1, ii + c - 1
-                        b_k = bp[kj, ki]
-                        eta_k = h0[kj, ki] + b_k
-                        kind = classify_neighbour(eta_i, b_i, eta_k, b_k, closed[kj, ki])
-                        if kind == WALL:
-                            continue
-                        d = (b_i - eta_i) if kind == WATERFALL else (eta_k - eta_i)
-                        gx += d * wx[a, c]
-                        gy += d * wy[a, c]
-            hu_ss = hu0[jj, ii] - half * g * h * gx
-            hv_ss = hv0[jj, ii] - half * g * h * gy
-            _, _, dxp[jj, ii], dyp[jj, ii] = _finish_substep(
-                half, tau, j, i, jj, ii, h_half, hu_ss, hv_ss, h0, hu0, hv0, fx, fy,
-                fric_kind, fric, coriolis, wsx, wsy, nu, g, h_dry, dx, dy)
+            gx += _static_term(h0[jj - 1, ii - 1], bp[jj - 1, ii - 1], closed[jj - 1, ii - 1], wx[0, 0], eta_i, b_i)
+            gy += _static_term(h0[jj - 1, ii - 1], bp[jj - 1, ii - 1], closed[jj - 1, ii - 1], wy[0, 0], eta_i, b_i)
+            gx += _static_term(h0[jj - 1, ii], bp[jj - 1, ii], closed[jj - 1, ii], wx[0, 1], eta_i, b_i)
+            gy += _static_term(h0[jj - 1, ii], bp[jj - 1, ii], closed[jj - 1, ii], wy[0, 1], eta_i, b_i)
+            gx += _static_term(h0[jj - 1, ii + 1], bp[jj - 1, ii + 1], closed[jj - 1, ii + 1], wx[0, 2], eta_i, b_i)
+            gy += _static_term(h0[jj - 1, ii + 1], bp[jj - 1, ii + 1], closed[jj - 1, ii + 1], wy[0, 2], eta_i, b_i)
+            gx += _static_term(h0[jj, ii - 1], bp[jj, ii - 1], closed[jj, ii - 1], wx[1, 0], eta_i, b_i)
+            gy += _static_term(h0[jj, ii - 1], bp[jj, ii - 1], closed[jj, ii - 1], wy[1, 0], eta_i, b_i)
+            gx += _static_term(h0[jj, ii + 1], bp[jj, ii + 1], closed[jj, ii + 1], wx[1, 2], eta_i, b_i)
+            gy += _static_term(h0[jj, ii + 1], bp[jj, ii + 1], closed[jj, ii + 1], wy[1, 2], eta_i, b_i)
+            gx += _static_term(h0[jj + 1, ii - 1], bp[jj + 1, ii - 1], closed[jj + 1, ii - 1], wx[2, 0], eta_i, b_i)
+            gy += _static_term(h0[jj + 1, ii - 1], bp[jj + 1, ii - 1], closed[jj + 1, ii - 1], wy[2, 0], eta_i, b_i)
+            gx += _static_term(h0[jj + 1, ii], bp[jj + 1, ii], closed[jj + 1, ii], wx[2, 1], eta_i, b_i)
+            gy += _static_term(h0[jj + 1, ii], bp[jj + 1, ii], closed[jj + 1, ii], wy[2, 1], eta_i, b_i)
+            gx += _static_term(h0[jj + 1, ii + 1], bp[jj + 1, ii + 1], closed[jj + 1, ii + 1], wx[2, 2], eta_i, b_i)
+            gy += _static_term(h0[jj + 1, ii + 1], bp[jj + 1, ii + 1], closed[jj + 1, ii + 1], wy[2, 2], eta_i, b_i)
+            wet = h > 0.0
+            hu_ss = hu0[jj, ii] - half * g * h * (gx if wet else 0.0)
+            hv_ss = hv0[jj, ii] - half * g * h * (gy if wet else 0.0)
+            u_n = u0[jj, ii]
+            v_n = v0[jj, ii]
+            vx = nu * _laplacian(u_n, u0[jj, ii + 1], u0[jj, ii - 1], u0[jj + 1, ii], u0[jj - 1, ii], ax, ay)
+            vy = nu * _laplacian(v_n, v0[jj, ii + 1], v0[jj, ii - 1], v0[jj + 1, ii], v0[jj - 1, ii], ax, ay)
+            _, _, disp_x, disp_y = _finish_substep(
+                half, tau, h_half, hu_ss, hv_ss, h, hu0[jj, ii], hv0[jj, ii], u_n, v_n, vx, vy,
+                fx[j, i], fy[j, i], fric_kind, fric[j, i], coriolis, wsx[j, i], wsy[j, i], g,
+                h_dry, max_dx, max_dy)
+            cl = closed[jj, ii] != 0
+            hp[jj, ii] = 0.0 if cl else h_half
+            dxp[jj, ii] = 0.0 if cl else disp_x
+            dyp[jj, ii] = 0.0 if cl else disp_y
         bad[j] = nbad
 
 
-@njit(parallel=True, cache=True)
-def lagrangian_corrector(tau, h0, hu0, hv0, bp, closed, source, fx, fy,
+@njit(cache=True, inline="always")
+def _moving_term(h_k, b_k, closed_k, rx, ry, wx_k, wy_k, eta_i, b_i, h_half, inv_mx, inv_my,
+                 inv_hs):
+    """One neighbour's term of the corrector's gradient (13) at the predicted
+    positions ``r_i - r_k = (rx, ry)``: a real neighbour gives its moving depth
+    plus its fixed bed, a waterfall the pull of the edge ``-H_i grad W0``, a
+    wall nothing (see ``sph``). Returns the (x, y) term."""
+    kind = classify_neighbour(eta_i, b_i, h_k + b_k, b_k, closed_k)
+    kx, ky = kernel_gradient(rx, ry, inv_hs)
+    real_x = h_k * (kx * inv_mx) + (b_k - eta_i) * wx_k
+    real_y = h_k * (ky * inv_my) + (b_k - eta_i) * wy_k
+    fall = kind == WATERFALL
+    return ((real_x if kind == REAL else (-(h_half * wx_k) if fall else 0.0)),
+            (real_y if kind == REAL else (-(h_half * wy_k) if fall else 0.0)))
+
+
+@njit(**KERNEL)
+def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
                          fric_kind, fric, coriolis, wsx, wsy, nu, wx, wy,
                          mx, my, inv_hs, g, h_dry, dx, dy, hp, dxp, dyp,
                          h1, hu1, hv1, dx1, dy1, row_source):
@@ -201,63 +254,98 @@ def lagrangian_corrector(tau, h0, hu0, hv0, bp, closed, source, fx, fy,
     and the displacement of the particles at ``t + tau/2``,
     ``dx1, dy1 = (r^n + r^{n+1})/2 - r0 = tau/4 (U^{n+1} + U^n)``, which the
     Eulerian reconstruction uses. ``row_source[j]`` receives the applied
-    source depth (sum of ``tau sigma`` over row j).
+    source depth (sum of ``tau sigma`` over row j). Arguments as for
+    ``lagrangian_predictor``, with its outputs ``hp, dxp, dyp``.
     """
     nyp, nxp = h0.shape
     ny, nx = nyp - 2 * G, nxp - 2 * G
     inv_mx = 1.0 / mx
     inv_my = 1.0 / my
+    ax = 1.0 / (dx * dx)
+    ay = 1.0 / (dy * dy)
+    max_dx = MAX_DISPLACEMENT * dx
+    max_dy = MAX_DISPLACEMENT * dy
     for j in prange(ny):
-        src = 0.0
         for i in range(nx):
             jj, ii = j + G, i + G
-            if closed[jj, ii]:
-                h1[jj, ii] = 0.0
-                hu1[jj, ii] = 0.0
-                hv1[jj, ii] = 0.0
-                dx1[jj, ii] = 0.0
-                dy1[jj, ii] = 0.0
-                continue
             h = h0[jj, ii]
-            sigma = max(source[j, i], -h / tau)
-            h_new = h + tau * sigma
-            src += tau * sigma
-            h1[jj, ii] = h_new
+            h_new = h + tau * _sink_limited(source[j, i], h, tau)
             h_half = hp[jj, ii]
             b_i = bp[jj, ii]
             eta_i = h_half + b_i
+            dxi = dxp[jj, ii]
+            dyi = dyp[jj, ii]
+            # The 3x3 block written out, so that the cell loop is innermost
+            # and vectorises (summed in the order of a loop over rows);
+            # r_i - r_k = (r0_i - r0_k) + (d_i - d_k).
             gx = gy = 0.0
-            if h_half > 0.0:
-                dxi = dxp[jj, ii]
-                dyi = dyp[jj, ii]
-                for a in range(3):
-                    for c in range(3):
-                        if a == 1 and c == 1:
-                            continue
-                        kj, ki = jj + a - 1, ii + c - 1
-                        h_k = hp[kj, ki]
-                        b_k = bp[kj, ki]
-                        kind = classify_neighbour(eta_i, b_i, h_k + b_k, b_k, closed[kj, ki])
-                        if kind == WALL:
-                            continue
-                        if kind == WATERFALL:
-                            gx -= h_half * wx[a, c]
-                            gy -= h_half * wy[a, c]
-                            continue
-                        rx = (1 - c) * dx + (dxi - dxp[kj, ki])
-                        ry = (1 - a) * dy + (dyi - dyp[kj, ki])
-                        kx, ky = kernel_gradient(rx, ry, inv_hs)
-                        gx += h_k * (kx * inv_mx) + (b_k - eta_i) * wx[a, c]
-                        gy += h_k * (ky * inv_my) + (b_k - eta_i) * wy[a, c]
-            hu_ss = hu0[jj, ii] - tau * g * h_half * gx
-            hv_ss = hv0[jj, ii] - tau * g * h_half * gy
-            hu1[jj, ii], hv1[jj, ii], dx1[jj, ii], dy1[jj, ii] = _finish_substep(
-                tau, tau, j, i, jj, ii, h_new, hu_ss, hv_ss, h0, hu0, hv0, fx, fy,
-                fric_kind, fric, coriolis, wsx, wsy, nu, g, h_dry, dx, dy)
+            tx, ty = _moving_term(hp[jj - 1, ii - 1], bp[jj - 1, ii - 1], closed[jj - 1, ii - 1],
+                                  dx + (dxi - dxp[jj - 1, ii - 1]), dy + (dyi - dyp[jj - 1, ii - 1]),
+                                  wx[0, 0], wy[0, 0], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
+            gx += tx
+            gy += ty
+            tx, ty = _moving_term(hp[jj - 1, ii], bp[jj - 1, ii], closed[jj - 1, ii],
+                                  (dxi - dxp[jj - 1, ii]), dy + (dyi - dyp[jj - 1, ii]),
+                                  wx[0, 1], wy[0, 1], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
+            gx += tx
+            gy += ty
+            tx, ty = _moving_term(hp[jj - 1, ii + 1], bp[jj - 1, ii + 1], closed[jj - 1, ii + 1],
+                                  -dx + (dxi - dxp[jj - 1, ii + 1]), dy + (dyi - dyp[jj - 1, ii + 1]),
+                                  wx[0, 2], wy[0, 2], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
+            gx += tx
+            gy += ty
+            tx, ty = _moving_term(hp[jj, ii - 1], bp[jj, ii - 1], closed[jj, ii - 1],
+                                  dx + (dxi - dxp[jj, ii - 1]), (dyi - dyp[jj, ii - 1]),
+                                  wx[1, 0], wy[1, 0], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
+            gx += tx
+            gy += ty
+            tx, ty = _moving_term(hp[jj, ii + 1], bp[jj, ii + 1], closed[jj, ii + 1],
+                                  -dx + (dxi - dxp[jj, ii + 1]), (dyi - dyp[jj, ii + 1]),
+                                  wx[1, 2], wy[1, 2], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
+            gx += tx
+            gy += ty
+            tx, ty = _moving_term(hp[jj + 1, ii - 1], bp[jj + 1, ii - 1], closed[jj + 1, ii - 1],
+                                  dx + (dxi - dxp[jj + 1, ii - 1]), -dy + (dyi - dyp[jj + 1, ii - 1]),
+                                  wx[2, 0], wy[2, 0], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
+            gx += tx
+            gy += ty
+            tx, ty = _moving_term(hp[jj + 1, ii], bp[jj + 1, ii], closed[jj + 1, ii],
+                                  (dxi - dxp[jj + 1, ii]), -dy + (dyi - dyp[jj + 1, ii]),
+                                  wx[2, 1], wy[2, 1], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
+            gx += tx
+            gy += ty
+            tx, ty = _moving_term(hp[jj + 1, ii + 1], bp[jj + 1, ii + 1], closed[jj + 1, ii + 1],
+                                  -dx + (dxi - dxp[jj + 1, ii + 1]), -dy + (dyi - dyp[jj + 1, ii + 1]),
+                                  wx[2, 2], wy[2, 2], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
+            gx += tx
+            gy += ty
+            wet = h_half > 0.0
+            hu_ss = hu0[jj, ii] - tau * g * h_half * (gx if wet else 0.0)
+            hv_ss = hv0[jj, ii] - tau * g * h_half * (gy if wet else 0.0)
+            u_n = u0[jj, ii]
+            v_n = v0[jj, ii]
+            vx = nu * _laplacian(u_n, u0[jj, ii + 1], u0[jj, ii - 1], u0[jj + 1, ii], u0[jj - 1, ii], ax, ay)
+            vy = nu * _laplacian(v_n, v0[jj, ii + 1], v0[jj, ii - 1], v0[jj + 1, ii], v0[jj - 1, ii], ax, ay)
+            hu, hv, disp_x, disp_y = _finish_substep(
+                tau, tau, h_new, hu_ss, hv_ss, h, hu0[jj, ii], hv0[jj, ii], u_n, v_n, vx, vy,
+                fx[j, i], fy[j, i], fric_kind, fric[j, i], coriolis, wsx[j, i], wsy[j, i], g,
+                h_dry, max_dx, max_dy)
+            cl = closed[jj, ii] != 0
+            h1[jj, ii] = 0.0 if cl else h_new
+            hu1[jj, ii] = 0.0 if cl else hu
+            hv1[jj, ii] = 0.0 if cl else hv
+            dx1[jj, ii] = 0.0 if cl else disp_x
+            dy1[jj, ii] = 0.0 if cl else disp_y
+        # The applied source, in its own loop: a floating-point sum would keep
+        # the loop above from vectorising.
+        src = 0.0
+        for i in range(nx):
+            h = h0[j + G, i + G]
+            src += 0.0 if closed[j + G, i + G] != 0 else tau * _sink_limited(source[j, i], h, tau)
         row_source[j] = src
 
 
-@njit(parallel=True, cache=True)
+@njit(**KERNEL)
 def midpoint_state(h0, hu0, hv0, h1, hu1, hv1, bp, h_dry, eta_m, u_m, v_m):
     """``q^{n+1/2} = (<q>^n + <q>^{n+1}) / 2`` as surface and velocities, over
     the whole padded tile (the halos of both inputs are already filled)."""
