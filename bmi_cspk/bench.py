@@ -78,15 +78,14 @@ COMPILE_CACHED_BAR = 2.0
 # Stage kernels of ``CsphTvd._advance``/``_load``/``_stable_dt`` and the group
 # each one is reported in. ``face_fluxes`` is split by its ``axis`` argument.
 STAGE_KERNELS = {
-    "load_tile": "load (state -> tiles)",
-    "tile_velocity": "load (state -> tiles)",
-    "max_signal_rate": "dt (max signal rate)",
+    "load_tile": "load (state -> tiles, dt)",
+    "tile_velocity": "load (state -> tiles, dt)",
     "lagrangian_predictor": "predictor",
     "lagrangian_corrector": "corrector",
     "midpoint_state": "midpoint",
     "face_fluxes": "fluxes",
     "positivity_factors": "positivity/update",
-    "limit_fluxes": "positivity/update",
+    "limit_mass_fluxes": "positivity/update",
     "apply_fluxes": "positivity/update",
     "boundary_exchange": "positivity/update",
 }

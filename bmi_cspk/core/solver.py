@@ -364,6 +364,7 @@ class CsphTvd:
         self._fx = np.zeros((3, ny, nx + 1))
         self._fy = np.zeros((3, ny + 1, nx))
         self._row = np.zeros(ny)
+        self._row_rate = np.zeros(ny)
         self._bad = np.zeros(ny, dtype=np.int64)
         self._stage = np.zeros(self.shape)
         cl = np.zeros(padded)
@@ -406,7 +407,7 @@ class CsphTvd:
 
     def volume(self):
         """Water volume [m^3] in the active (not closed) cells."""
-        stages.row_volume(self.depth, self._closed_p, self._row)
+        stages.row_volume(self.depth, self._closed_u8, self._row)
         return self._global_sum(float(self._row.sum())) * self.dx * self.dy
 
     @property
@@ -453,8 +454,9 @@ class CsphTvd:
     # ------------------------------------------------------------------ steps
     def _load(self):
         self._shape_guard()
-        stages.load_tile(self.depth, self.hu, self.hv, self.bed, self._closed_p,
-                         self._h0, self._hu0, self._hv0, self._bp, self._bad)
+        stages.load_tile(self.depth, self.hu, self.hv, self.bed, self._closed_u8, self.dx, self.dy,
+                         self.gravity, self.dry_depth, self._h0, self._hu0, self._hv0, self._bp,
+                         self._bad, self._row_rate)
         if self._any_tile(self._bad.any()):
             self._report_bad_state()
         fill_bed_ghosts(self._bp, self._halo_kinds)
@@ -493,9 +495,8 @@ class CsphTvd:
         return self._stable_dt()
 
     def _stable_dt(self):
-        stages.max_signal_rate(self._h0, self._hu0, self._hv0, self._closed_p, self.dx,
-                               self.dy, self.gravity, self.dry_depth, self._row)
-        rate = self._global_max(float(self._row.max()))
+        # the rows' largest signal rates of (26) come with the state (``_load``)
+        rate = self._global_max(float(self._row_rate.max()))
         if self.viscosity > 0.0:
             rate = max(rate, 2.0 * self.viscosity * (1.0 / self.dx**2 + 1.0 / self.dy**2))
         if rate <= 0.0:
@@ -584,13 +585,13 @@ class CsphTvd:
             stages.face_fluxes(axis, self._eta_m, self._u_m, self._v_m, self._bp, self._closed_p,
                                disp, h, self._limiter_code, self._riemann_code, g, flux)
 
-        stages.positivity_factors(tau, dx, dy, self._h1, self._closed_p, self._fx, self._fy,
+        stages.positivity_factors(tau, dx, dy, self._h1, self._closed_u8, self._fx, self._fy,
                                   self._theta)
         self._fill_theta_halo()
         self._exchange(self._theta)
-        stages.limit_fluxes(self._fx, self._fy, self._theta)
-        stages.apply_fluxes(tau, dx, dy, self._h1, self._hu1, self._hv1, self._closed_p,
-                            self._fx, self._fy, self.depth, self.hu, self.hv)
+        stages.limit_mass_fluxes(self._fx, self._fy, self._theta)
+        stages.apply_fluxes(tau, dx, dy, self._h1, self._hu1, self._hv1, self._closed_u8,
+                            self._fx, self._fy, self._theta, self.depth, self.hu, self.hv)
         inflow, outflow = stages.boundary_exchange(self._fx, self._fy, self._halo_kinds, tau, dx, dy)
         self._sources += applied_source
         self._inflow += inflow

@@ -10,7 +10,7 @@ caller, so a step allocates nothing.
 Stage 1 (Lagrangian, SPH): ``lagrangian_predictor`` (14)-(16) and
 ``lagrangian_corrector`` (17)-(20). Stage 2 (Eulerian, TVD): ``midpoint_state``
 and ``fluxes.face_fluxes`` (23)-(24) with a Riemann solver. Stage 3: the update (22)
-by ``positivity_factors``, ``limit_fluxes`` and ``apply_fluxes``. Stage 4 (the
+by ``positivity_factors``, ``limit_mass_fluxes`` and ``apply_fluxes``. Stage 4 (the
 particles go back to the centres) is implicit: the next step starts from the
 cell values with zero displacement.
 """
@@ -39,30 +39,46 @@ KERNEL = {"parallel": True, "cache": True, "error_model": "numpy", "_nrt": False
 
 
 @njit(**KERNEL)
-def load_tile(depth, hu, hv, bed, closed, h0, hu0, hv0, bp, bad):
-    """Copy the state into the physical part of the tiles and check it.
+def load_tile(depth, hu, hv, bed, closed, dx, dy, g, h_dry, h0, hu0, hv0, bp, bad, row_rate):
+    """Copy the state into the physical part of the tiles, check it, and take
+    the largest signal rate of each row.
 
     ``bad[j]`` counts, per row, active cells whose bed is not finite, whose
     depth is negative or not finite, or whose discharge is not finite; the
-    caller raises. Closed cells get zero water and a finite bed (they are
-    never read as water).
+    caller raises. Closed cells (``closed`` as ``uint8``) get zero water and
+    a finite bed (they are never read as water).
+
+    ``row_rate[j]`` is the largest ``1 / tau`` allowed by (26) over the wet
+    cells of row j. (26) is generalised to 2-D by summing the directions, as
+    positivity of the 2-D update requires: ``tau <= K / max(2 (|u|/dx +
+    |v|/dy), (|u|+c)/dx + (|v|+c)/dy)``. A direction with a single cell
+    contributes nothing (``ny = 1`` is a 1-D channel).
     """
     ny, nx = depth.shape
+    ax = 1.0 / dx if nx > 1 else 0.0
+    ay = 1.0 / dy if ny > 1 else 0.0
     for j in prange(ny):
         nbad = 0
+        r = 0.0
         for i in range(nx):
             jj, ii = j + G, i + G
             h = depth[j, i]
             b = bed[j, i]
-            cl = closed[jj, ii]
-            ok = (math.isfinite(b) and math.isfinite(h) and h >= 0.0
-                  and math.isfinite(hu[j, i]) and math.isfinite(hv[j, i]))
-            nbad += 0 if (ok or cl) else 1
+            cl = closed[jj, ii] != 0
+            ok = (math.isfinite(b) & math.isfinite(h) & (h >= 0.0)
+                  & math.isfinite(hu[j, i]) & math.isfinite(hv[j, i]))
+            nbad += 0 if (ok | cl) else 1
             h0[jj, ii] = 0.0 if cl else h
             hu0[jj, ii] = 0.0 if cl else hu[j, i]
             hv0[jj, ii] = 0.0 if cl else hv[j, i]
             bp[jj, ii] = b if math.isfinite(b) else 0.0
+            u = abs(hu[j, i] / h)
+            v = abs(hv[j, i] / h)
+            c = math.sqrt(g * h)
+            wet = (h >= h_dry) & (closed[jj, ii] == 0)
+            r = max(r, 2.0 * (u * ax + v * ay) if wet else 0.0, (u + c) * ax + (v + c) * ay if wet else 0.0)
         bad[j] = nbad
+        row_rate[j] = r
 
 
 @njit(**KERNEL)
@@ -74,33 +90,6 @@ def tile_velocity(h0, hu0, hv0, h_dry, u0, v0):
         for ii in range(nxp):
             u0[jj, ii] = velocity(h0[jj, ii], hu0[jj, ii], h_dry)
             v0[jj, ii] = velocity(h0[jj, ii], hv0[jj, ii], h_dry)
-
-
-@njit(parallel=True, cache=True)
-def max_signal_rate(h0, hu0, hv0, closed, dx, dy, g, h_dry, row_max):
-    """Largest ``1 / tau`` allowed by (26) over the physical cells, per row.
-
-    (26) is generalised to 2-D by summing the directions, as positivity of the
-    2-D update requires: ``tau <= K / max(2 (|u|/dx + |v|/dy),
-    (|u|+c)/dx + (|v|+c)/dy)``. A direction with a single cell contributes
-    nothing (``ny = 1`` is a 1-D channel).
-    """
-    nyp, nxp = h0.shape
-    ny, nx = nyp - 2 * G, nxp - 2 * G
-    ax = 1.0 / dx if nx > 1 else 0.0
-    ay = 1.0 / dy if ny > 1 else 0.0
-    for j in prange(ny):
-        r = 0.0
-        for i in range(nx):
-            jj, ii = j + G, i + G
-            h = h0[jj, ii]
-            if closed[jj, ii] or h < h_dry:
-                continue
-            u = abs(hu0[jj, ii] / h)
-            v = abs(hv0[jj, ii] / h)
-            c = math.sqrt(g * h)
-            r = max(r, 2.0 * (u * ax + v * ay), (u + c) * ax + (v + c) * ay)
-        row_max[j] = r
 
 
 # The sub-step kernels read the closed mask as ``uint8`` and combine
@@ -358,7 +347,7 @@ def midpoint_state(h0, hu0, hv0, h1, hu1, hv1, bp, h_dry, eta_m, u_m, v_m):
             v_m[jj, ii] = velocity(h, 0.5 * (hv0[jj, ii] + hv1[jj, ii]), h_dry)
 
 
-@njit(parallel=True, cache=True)
+@njit(**KERNEL)
 def positivity_factors(tau, dx, dy, h1, closed, fx, fy, theta):
     """Conservative positivity (scheme.md): the factor ``theta <= 1`` by which
     all fluxes *out of* a cell are scaled so that they cannot take more water
@@ -372,64 +361,64 @@ def positivity_factors(tau, dx, dy, h1, closed, fx, fy, theta):
     for j in prange(ny):
         for i in range(nx):
             jj, ii = j + G, i + G
-            if closed[jj, ii]:
-                theta[jj, ii] = 1.0
-                continue
             out = rx * (max(fx[0, j, i + 1], 0.0) + max(-fx[0, j, i], 0.0)) + ry * (
                 max(fy[0, j + 1, i], 0.0) + max(-fy[0, j, i], 0.0))
             avail = h1[jj, ii]
-            theta[jj, ii] = 1.0 if out <= avail else (1.0 - POSITIVITY_MARGIN) * avail / out
+            t = 1.0 if out <= avail else (1.0 - POSITIVITY_MARGIN) * avail / out
+            theta[jj, ii] = 1.0 if closed[jj, ii] != 0 else t
 
 
-@njit(parallel=True, cache=True)
-def limit_fluxes(fx, fy, theta):
-    """Scale every face flux by the positivity factor of its donor cell (the
-    upwind cell of its mass flux). Halo factors are 1 (or wrapped, periodic)."""
+@njit(cache=True, inline="always")
+def _donor_factor(mass_flux, theta_behind, theta_ahead):
+    """The positivity factor of a face's donor, the upwind cell of its mass flux."""
+    return theta_behind if mass_flux > 0.0 else theta_ahead
+
+
+@njit(**KERNEL)
+def limit_mass_fluxes(fx, fy, theta):
+    """Scale every face's mass flux by the positivity factor of its donor
+    cell (halo factors are 1, or wrapped where periodic). The momentum fluxes
+    are scaled where they are used, in ``apply_fluxes``; the scaled mass
+    fluxes stay as the step's face discharges. Scaling keeps the sign, so
+    the donor is the same before and after."""
     ny, nf = fx.shape[1], fx.shape[2]
     for j in prange(ny):
         for f in range(nf):
-            jj = j + G
-            t = theta[jj, G - 1 + f] if fx[0, j, f] > 0.0 else theta[jj, G + f]
-            if t < 1.0:
-                fx[0, j, f] *= t
-                fx[1, j, f] *= t
-                fx[2, j, f] *= t
+            fx[0, j, f] *= _donor_factor(fx[0, j, f], theta[j + G, G - 1 + f], theta[j + G, G + f])
     nr, nx = fy.shape[1], fy.shape[2]
     for a in prange(nr):
         for i in range(nx):
-            ii = i + G
-            t = theta[G - 1 + a, ii] if fy[0, a, i] > 0.0 else theta[G + a, ii]
-            if t < 1.0:
-                fy[0, a, i] *= t
-                fy[1, a, i] *= t
-                fy[2, a, i] *= t
+            fy[0, a, i] *= _donor_factor(fy[0, a, i], theta[G - 1 + a, i + G], theta[G + a, i + G])
 
 
-@njit(parallel=True, cache=True)
-def apply_fluxes(tau, dx, dy, h1, hu1, hv1, closed, fx, fy, depth, hu, hv):
+@njit(**KERNEL)
+def apply_fluxes(tau, dx, dy, h1, hu1, hv1, closed, fx, fy, theta, depth, hu, hv):
     """Update (22): ``q^{n+1} = <q>^{n+1} - tau/h (flux differences)``, into the
-    unpadded state arrays. Both directions are summed before subtracting, so
-    a problem and its transpose round identically."""
+    unpadded state arrays, with the mass fluxes already limited and the
+    momentum fluxes limited here by the same donor factors. Both directions
+    are summed before subtracting, so a problem and its transpose round
+    identically. Closed cells are left as they are."""
     ny, nx = depth.shape
     rx = tau / dx
     ry = tau / dy
     for j in prange(ny):
         for i in range(nx):
             jj, ii = j + G, i + G
-            if closed[jj, ii]:
-                continue
+            tw = _donor_factor(fx[0, j, i], theta[jj, ii - 1], theta[jj, ii])
+            te = _donor_factor(fx[0, j, i + 1], theta[jj, ii], theta[jj, ii + 1])
+            ts = _donor_factor(fy[0, j, i], theta[jj - 1, ii], theta[jj, ii])
+            tn = _donor_factor(fy[0, j + 1, i], theta[jj, ii], theta[jj + 1, ii])
             h = h1[jj, ii] - (rx * (fx[0, j, i + 1] - fx[0, j, i])
                               + ry * (fy[0, j + 1, i] - fy[0, j, i]))
-            if h <= 0.0:
-                depth[j, i] = 0.0
-                hu[j, i] = 0.0
-                hv[j, i] = 0.0
-                continue
-            depth[j, i] = h
-            hu[j, i] = hu1[jj, ii] - (rx * (fx[1, j, i + 1] - fx[1, j, i])
-                                      + ry * (fy[1, j + 1, i] - fy[1, j, i]))
-            hv[j, i] = hv1[jj, ii] - (rx * (fx[2, j, i + 1] - fx[2, j, i])
-                                      + ry * (fy[2, j + 1, i] - fy[2, j, i]))
+            m_u = hu1[jj, ii] - (rx * (te * fx[1, j, i + 1] - tw * fx[1, j, i])
+                                 + ry * (tn * fy[1, j + 1, i] - ts * fy[1, j, i]))
+            m_v = hv1[jj, ii] - (rx * (te * fx[2, j, i + 1] - tw * fx[2, j, i])
+                                 + ry * (tn * fy[2, j + 1, i] - ts * fy[2, j, i]))
+            wet = h > 0.0
+            cl = closed[jj, ii] != 0
+            depth[j, i] = depth[j, i] if cl else (h if wet else 0.0)
+            hu[j, i] = hu[j, i] if cl else (m_u if wet else 0.0)
+            hv[j, i] = hv[j, i] if cl else (m_v if wet else 0.0)
 
 
 @njit(cache=True)
@@ -461,13 +450,12 @@ def boundary_exchange(fx, fy, kinds, tau, dx, dy):
     return inflow, outflow
 
 
-@njit(parallel=True, cache=True)
+@njit(**KERNEL)
 def row_volume(depth, closed, row_sum):
     """Per-row sum of the depth of active cells (times dx dy gives volume)."""
     ny, nx = depth.shape
     for j in prange(ny):
         s = 0.0
         for i in range(nx):
-            if not closed[j + G, i + G]:
-                s += depth[j, i]
+            s += 0.0 if closed[j + G, i + G] != 0 else depth[j, i]
         row_sum[j] = s
