@@ -5,7 +5,14 @@ particle centres, the paper's virtual-particle rule at walls and waterfalls,
 the hydrostatic reconstruction of the face depths and a Riemann solver
 (``riemann``) with a slope limiter (``limiters``). Works on padded tiles
 (``boundaries.G`` ghost cells) as every stage kernel does.
+
+The face loop is compiled once per (limiter, Riemann solver) pair, with only
+that limiter and solver in it and every helper inlined, so that LLVM
+vectorises it (AVX2/AVX-512: 55 -> 10 ns per cell and direction on one core
+at 512^2, bitwise the same fluxes as the scalar loop).
 """
+
+import functools
 
 from numba import njit, prange
 
@@ -14,8 +21,16 @@ from .limiters import limited_slope, minmod
 from .riemann import riemann_flux
 from .sph import REAL, WATERFALL, classify_neighbour
 
+# The helpers of the face loop, inlined into it by LLVM whatever their size
+# (``forceinline``); a loop body with a call left in it does not vectorise.
+# numba's own IR inlining (``inline="always"``) gives the same loop at several
+# times the compile time. Not cached by themselves: they only ever run inside
+# the cached kernel. Selects only, no branches; ``error_model="numpy"`` lets a
+# masked-out division by zero give inf instead of raising.
+INLINED = dict(error_model="numpy", forceinline=True)
 
-@njit(cache=True, error_model="numpy")
+
+@njit(**INLINED)
 def _neighbour(eta_c, un_c, ut_c, b_c, d_c, closed_k, eta_k, un_k, ut_k, b_k, d_k, sgn, h):
     """A neighbour as the reconstruction sees it: itself, or the virtual
     particle of the paper's rule (walls and waterfalls reflect the cell's own
@@ -28,11 +43,11 @@ def _neighbour(eta_c, un_c, ut_c, b_c, d_c, closed_k, eta_k, un_k, ut_k, b_k, d_
     return eta, (un_k if real else un_c), (ut_k if real else ut_c), inv_dist, real
 
 
-@njit(cache=True, error_model="numpy")
-def _reconstruct(ahead, eta_c, un_c, ut_c, b_c, d_c, closed_p, eta_p, un_p, ut_p, b_p, d_p,
+@njit(**INLINED)
+def _reconstruct(sgn, eta_c, un_c, ut_c, b_c, d_c, closed_p, eta_p, un_p, ut_p, b_p, d_p,
                  closed_q, eta_q, un_q, ut_q, b_q, d_q, h, limiter):
-    """Values (23)-(24) of cell c on one face normal to the axis (``ahead``:
-    the face towards neighbour p, else towards q), reconstructed about its
+    """Values (23)-(24) of cell c on one face normal to the axis (``sgn`` +1:
+    the face towards neighbour p, -1: towards q), reconstructed about its
     displaced particle centre ``x0 + d_c``. Returns ``(eta, u_n, u_t, b)``.
 
     The bed does not move with the particles: its minmod slope is taken over
@@ -50,20 +65,21 @@ def _reconstruct(ahead, eta_c, un_c, ut_c, b_c, d_c, closed_p, eta_p, un_p, ut_p
     s_un = limited_slope((u_p - un_c) * inv_p, (un_c - u_q) * inv_q, limiter)
     s_ut = limited_slope((t_p - ut_c) * inv_p, (ut_c - t_q) * inv_q, limiter)
     half_db = 0.5 * minmod(b_p - b_c, b_c - b_q) if (real_p and real_q) else 0.0
-    arm = 0.5 * (h - d_c) if ahead else -0.5 * (h + d_c)
-    b_face = b_c + half_db if ahead else b_c - half_db
+    # face minus displaced centre, 0.5 (h - d_c) ahead and -0.5 (h + d_c) behind, bit for bit
+    arm = sgn * 0.5 * (h - sgn * d_c)
+    b_face = b_c + sgn * half_db
     return eta_c + arm * s_eta, un_c + arm * s_un, ut_c + arm * s_ut, b_face
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**INLINED)
 def _face(e_q, n_q, t_q, b_q, c_q, d_q, e_l, n_l, t_l, b_l, c_l, d_l,
           e_r, n_r, t_r, b_r, c_r, d_r, e_p, n_p, t_p, b_p, c_p, d_p, h, limiter, riemann, g):
     """Flux through the face between cells l and r (q behind l, p ahead of r):
     MUSCL values of both, hydrostatic reconstruction against the higher of
     the two face beds, the Riemann solver. Returns ``(f_h, f_un, f_ut)``."""
-    eta_l, un_l, ut_l, bf_l = _reconstruct(True, e_l, n_l, t_l, b_l, d_l, c_r, e_r, n_r, t_r,
+    eta_l, un_l, ut_l, bf_l = _reconstruct(1.0, e_l, n_l, t_l, b_l, d_l, c_r, e_r, n_r, t_r,
                                            b_r, d_r, c_q, e_q, n_q, t_q, b_q, d_q, h, limiter)
-    eta_r, un_r, ut_r, bf_r = _reconstruct(False, e_r, n_r, t_r, b_r, d_r, c_p, e_p, n_p, t_p,
+    eta_r, un_r, ut_r, bf_r = _reconstruct(-1.0, e_r, n_r, t_r, b_r, d_r, c_p, e_p, n_p, t_p,
                                            b_p, d_p, c_l, e_l, n_l, t_l, b_l, d_l, h, limiter)
     b_face = max(bf_l, bf_r)
     f_h, f_un, f_ut = riemann_flux(riemann, max(0.0, eta_l - b_face), un_l, ut_l,
@@ -72,41 +88,65 @@ def _face(e_q, n_q, t_q, b_q, c_q, d_q, e_l, n_l, t_l, b_l, c_l, d_l,
     return (0.0 if shut else f_h), (0.0 if shut else f_un), (0.0 if shut else f_ut)
 
 
-@njit(parallel=True, cache=True, error_model="numpy")
+@njit(inline="always")  # cheaper to copy in than to compile on its own
+def _tile_rows(eta_m, un_m, ut_m, bp, closed, disp, j, i):
+    """Views of row ``j`` of the six tiles, from column ``i`` on."""
+    return eta_m[j, i:], un_m[j, i:], ut_m[j, i:], bp[j, i:], closed[j, i:], disp[j, i:]
+
+
+@njit(error_model="numpy")
+def _row_fluxes(axis, a, eta_m, u_m, v_m, bp, closed, disp, h, limiter, riemann, g, flux):
+    """Fluxes through the faces of row ``a`` of ``flux`` (see ``face_fluxes``).
+
+    Both directions loop along a row of faces over contiguous memory: four
+    rows of cells (q, l, r, p) for y faces, one row read at four offsets for
+    x faces. Compiled for the literal codes ``limiter`` and ``riemann``.
+    """
+    dj, di = axis, 1 - axis  # from a cell to its neighbour across the face
+    un_m, ut_m = (u_m, v_m) if axis == 0 else (v_m, u_m)
+    j, i = G + a, G  # cell r of the first face; l and q behind it, p ahead
+    e_q, n_q, t_q, b_q, c_q, d_q = _tile_rows(eta_m, un_m, ut_m, bp, closed, disp,
+                                              j - 2 * dj, i - 2 * di)
+    e_l, n_l, t_l, b_l, c_l, d_l = _tile_rows(eta_m, un_m, ut_m, bp, closed, disp, j - dj, i - di)
+    e_r, n_r, t_r, b_r, c_r, d_r = _tile_rows(eta_m, un_m, ut_m, bp, closed, disp, j, i)
+    e_p, n_p, t_p, b_p, c_p, d_p = _tile_rows(eta_m, un_m, ut_m, bp, closed, disp, j + dj, i + di)
+    f_h, f_un, f_ut = flux[0, a], flux[1 + axis, a], flux[2 - axis, a]
+    for f in range(flux.shape[2]):
+        f_h[f], f_un[f], f_ut[f] = _face(
+            e_q[f], n_q[f], t_q[f], b_q[f], c_q[f], d_q[f], e_l[f], n_l[f], t_l[f], b_l[f], c_l[f],
+            d_l[f], e_r[f], n_r[f], t_r[f], b_r[f], c_r[f], d_r[f], e_p[f], n_p[f], t_p[f], b_p[f],
+            c_p[f], d_p[f], h, limiter, riemann, g)
+
+
 def face_fluxes(axis, eta_m, u_m, v_m, bp, closed, disp, h, limiter, riemann, g, flux):
-    """Advective fluxes through the faces normal to ``axis`` (0: x, 1: y).
+    """Advective fluxes through the faces normal to ``axis`` (0: x, 1: y),
+    with the limiter and the Riemann solver of codes ``limiter`` and
+    ``riemann`` (``limiters.LIMITERS``, ``riemann.RIEMANN_SOLVERS``).
 
     ``flux`` is ``(3, ny, nx + 1)`` for x faces and ``(3, ny + 1, nx)`` for y
     faces; components are (mass, x momentum, y momentum) per unit width, face
-    0 being the west (south) boundary. Both directions loop over contiguous
-    memory (x: along a row; y: along a row of faces, reading four rows) and
-    the loop bodies are written without branches (1.8x faster than the
-    branchy form at 512^2, bitwise the same results).
+    0 being the west (south) boundary.
     """
-    nyp, nxp = eta_m.shape
-    ny, nx = nyp - 2 * G, nxp - 2 * G
-    if axis == 0:
-        for a in prange(ny):
-            j = G + a
-            e, u, v, b, c, d = eta_m[j], u_m[j], v_m[j], bp[j], closed[j], disp[j]
-            for f in range(nx + 1):
-                q, l, r, p = G - 2 + f, G - 1 + f, G + f, G + 1 + f
-                flux[0, a, f], flux[1, a, f], flux[2, a, f] = _face(
-                    e[q], u[q], v[q], b[q], c[q], d[q], e[l], u[l], v[l], b[l], c[l], d[l],
-                    e[r], u[r], v[r], b[r], c[r], d[r], e[p], u[p], v[p], b[p], c[p], d[p],
-                    h, limiter, riemann, g)
-    else:
-        for a in prange(ny + 1):
-            q, l, r, p = G - 2 + a, G - 1 + a, G + a, G + 1 + a
-            for f in range(nx):
-                i = G + f
-                # normal velocity v, tangential u
-                f_h, f_v, f_u = _face(
-                    eta_m[q, i], v_m[q, i], u_m[q, i], bp[q, i], closed[q, i], disp[q, i],
-                    eta_m[l, i], v_m[l, i], u_m[l, i], bp[l, i], closed[l, i], disp[l, i],
-                    eta_m[r, i], v_m[r, i], u_m[r, i], bp[r, i], closed[r, i], disp[r, i],
-                    eta_m[p, i], v_m[p, i], u_m[p, i], bp[p, i], closed[p, i], disp[p, i],
-                    h, limiter, riemann, g)
-                flux[0, a, f] = f_h
-                flux[1, a, f] = f_u
-                flux[2, a, f] = f_v
+    _face_flux_kernel(limiter, riemann)(axis, eta_m, u_m, v_m, bp, closed, disp, h, g, flux)
+
+
+@functools.cache
+def _face_flux_kernel(limiter, riemann):
+    """The parallel face loop compiled for one limiter and one Riemann solver.
+
+    The codes are constants of the closure, which numba types as literals:
+    ``_row_fluxes`` and its helpers are compiled for them, so that
+    ``limited_slope`` and ``riemann_flux`` resolve to the chosen functions
+    while typing and nothing else is compiled. (Closing over the jitted
+    functions themselves would defeat the on-disk cache: numba keys a
+    closure's cache entry on its pickled cells, and a jitted function pickles
+    with an id new in every process.)
+    """
+    @njit(parallel=True, cache=True)
+    def kernel(axis, eta_m, u_m, v_m, bp, closed, disp, h, g, flux):
+        # prange(0, n), not prange(n): keeps the row index signed as typed, so
+        # that _row_fluxes is compiled once, not again for an unsigned index
+        for a in prange(0, flux.shape[1]):
+            _row_fluxes(axis, a, eta_m, u_m, v_m, bp, closed, disp, h, limiter, riemann, g, flux)
+
+    return kernel

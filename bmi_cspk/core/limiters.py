@@ -3,19 +3,20 @@
 Each limiter takes the forward and backward slopes ``a`` and ``b`` of a cell and
 returns the limited slope. ``minmod`` is the paper's choice (25); van Leer, MC
 and superbee are the usual TVD alternatives. ``limited_slope`` dispatches on an
-integer code so that one compiled stage kernel serves every limiter.
+integer code, which compiled code must give as a compile-time constant.
 """
 
-from numba import njit
+from numba import njit, types
+from numba.core.errors import TypingError
+from numba.extending import overload
 
 LIMITERS = {"minmod": 0, "vanleer": 1, "van_leer": 1, "mc": 2, "superbee": 3}
 
-# Written without branches (selects only), so the compiled face-flux loops
-# carry no data-dependent jumps; ``error_model="numpy"`` lets a masked-out
-# division by zero produce inf instead of raising. (numba's IR inlining,
-# ``inline="always"``, would make them vectorise fully -- fluxes 2x faster
-# again -- but multiplies the cold compile time by five.)
-FAST = dict(cache=True, error_model="numpy")
+# Written without branches (selects only), so that the face loops vectorise
+# once LLVM has inlined them (``forceinline``: always, whatever their size);
+# ``error_model="numpy"`` lets a masked-out division by zero produce inf
+# instead of raising.
+FAST = dict(cache=True, error_model="numpy", forceinline=True)
 
 
 @njit(**FAST)
@@ -46,13 +47,26 @@ def superbee(a, b):
     return s1 if abs(s1) > abs(s2) else s2
 
 
-@njit(**FAST)
+# In the order of the codes of ``LIMITERS``.
+_BY_CODE = (minmod, van_leer, monotonized_central, superbee)
+
+
 def limited_slope(a, b, kind):
-    """Apply the limiter with integer code ``kind`` (see ``LIMITERS``)."""
-    if kind == 0:
-        return minmod(a, b)
-    if kind == 1:
-        return van_leer(a, b)
-    if kind == 2:
-        return monotonized_central(a, b)
-    return superbee(a, b)
+    """Apply the limiter with integer code ``kind`` (see ``LIMITERS``).
+
+    Compiled code must pass ``kind`` as a compile-time constant (a numba
+    integer literal, as the face-flux kernel does): only that limiter is then
+    typed and compiled, and no dispatch is left in the loop.
+    """
+    return _BY_CODE[kind](a, b)
+
+
+@overload(limited_slope, inline="always")
+def _limited_slope_jit(a, b, kind):
+    """How compiled code calls ``limited_slope``: the limiter of the literal
+    code, inlined (typed IR), so that the dispatch costs nothing."""
+    if not isinstance(kind, types.IntegerLiteral):
+        raise TypingError(f"limited_slope: the limiter code must be a compile-time constant, "
+                          f"got {kind}")
+    limiter = _BY_CODE[kind.literal_value]
+    return lambda a, b, kind: limiter(a, b)

@@ -19,13 +19,15 @@ Every solver returns ``(f_h, f_un, f_ut)``.
 
 import math
 
-from numba import njit
+from numba import njit, types
+from numba.core.errors import TypingError
+from numba.extending import overload
 
 RIEMANN_SOLVERS = {"hll": 0, "hllc": 1, "rusanov": 2}
 
-# Branch-free (selects only), as the limiters; a masked-out division by zero
-# gives inf instead of raising.
-FAST = dict(cache=True, error_model="numpy")
+# Branch-free (selects only) and always inlined, as the limiters; a
+# masked-out division by zero gives inf instead of raising.
+FAST = dict(cache=True, error_model="numpy", forceinline=True)
 
 
 @njit(**FAST)
@@ -89,11 +91,24 @@ def rusanov_flux(h_l, un_l, ut_l, h_r, un_r, ut_r, g):
     return f_h, f_un, f_ut
 
 
-@njit(**FAST)
+# In the order of the codes of ``RIEMANN_SOLVERS``.
+_BY_CODE = (hll_flux, hllc_flux, rusanov_flux)
+
+
 def riemann_flux(kind, h_l, un_l, ut_l, h_r, un_r, ut_r, g):
-    """Dispatch on the integer solver code (see ``RIEMANN_SOLVERS``)."""
-    if kind == 0:
-        return hll_flux(h_l, un_l, ut_l, h_r, un_r, ut_r, g)
-    if kind == 1:
-        return hllc_flux(h_l, un_l, ut_l, h_r, un_r, ut_r, g)
-    return rusanov_flux(h_l, un_l, ut_l, h_r, un_r, ut_r, g)
+    """The flux of the solver with integer code ``kind`` (see
+    ``RIEMANN_SOLVERS``). Compiled code must pass ``kind`` as a compile-time
+    constant, as for ``limiters.limited_slope``."""
+    return _BY_CODE[kind](h_l, un_l, ut_l, h_r, un_r, ut_r, g)
+
+
+@overload(riemann_flux, inline="always")
+def _riemann_flux_jit(kind, h_l, un_l, ut_l, h_r, un_r, ut_r, g):
+    """How compiled code calls ``riemann_flux``: the solver of the literal
+    code, inlined as for ``limited_slope``."""
+    if not isinstance(kind, types.IntegerLiteral):
+        raise TypingError(f"riemann_flux: the solver code must be a compile-time constant, "
+                          f"got {kind}")
+    solver = _BY_CODE[kind.literal_value]
+    return lambda kind, h_l, un_l, ut_l, h_r, un_r, ut_r, g: solver(h_l, un_l, ut_l, h_r, un_r,
+                                                                    ut_r, g)

@@ -1,0 +1,105 @@
+"""The face-flux kernel of stage 2 (``core.fluxes``), compiled per limiter and
+Riemann solver: every pair, both directions, against a face-by-face
+evaluation of the same formulas, and the rules of the compile-time dispatch."""
+
+import functools
+import itertools
+
+import numpy as np
+import pytest
+from numba import njit
+from numba.core.errors import TypingError
+
+from bmi_cspk.core import fluxes
+from bmi_cspk.core.boundaries import G
+from bmi_cspk.core.limiters import LIMITERS, limited_slope, minmod, superbee
+from bmi_cspk.core.riemann import RIEMANN_SOLVERS, hllc_flux, riemann_flux
+
+PAIRS = list(itertools.product(sorted(set(LIMITERS.values())), RIEMANN_SOLVERS.values()))
+H, GRAVITY = 0.7, 9.81
+
+
+def _tiles(ny, nx, seed=3):
+    """Padded midpoint tiles with wet and dry cells, steps in the bed (walls
+    and waterfalls for the virtual-particle rule), closed cells and displaced
+    particles."""
+    rng = np.random.default_rng(seed)
+    shape = (ny + 2 * G, nx + 2 * G)
+    bed = np.where(rng.random(shape) < 0.2, 0.8, 0.0) + 0.1 * rng.random(shape)
+    eta = bed + np.where(rng.random(shape) < 0.25, 0.0, rng.random(shape))
+    u, v = rng.normal(0.0, 1.0, shape), rng.normal(0.0, 1.0, shape)
+    closed = rng.random(shape) < 0.1
+    dx1, dy1 = rng.uniform(-0.3 * H, 0.3 * H, shape), rng.uniform(-0.3 * H, 0.3 * H, shape)
+    return eta, u, v, bed, closed, dx1, dy1
+
+
+@functools.cache
+def _scalar_face(limiter, riemann):
+    """``fluxes._face`` for one face, with the codes as compile-time constants."""
+    @njit
+    def face(c, h, g):
+        return fluxes._face(c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10],
+                            c[11], c[12], c[13], c[14], c[15], c[16], c[17], c[18], c[19], c[20],
+                            c[21], c[22], c[23], h, limiter, riemann, g)
+    return face
+
+
+def _reference_fluxes(axis, eta, u, v, bed, closed, disp, limiter, riemann):
+    """Face by face, cells q, l, r, p indexed in 2-D: the x faces take u as the
+    normal velocity, the y faces v, and store (mass, x, y momentum)."""
+    face = _scalar_face(limiter, riemann)
+    ny, nx = eta.shape[0] - 2 * G, eta.shape[1] - 2 * G
+    rows, cols = (ny, nx + 1) if axis == 0 else (ny + 1, nx)
+    un, ut = (u, v) if axis == 0 else (v, u)
+    out = np.empty((3, rows, cols))
+    for a, f in itertools.product(range(rows), range(cols)):
+        cells = [(G + a, G + f - k) if axis == 0 else (G + a - k, G + f) for k in (2, 1, 0, -1)]
+        values = tuple(t[c].item() for c in cells for t in (eta, un, ut, bed, closed, disp))
+        f_h, f_n, f_t = face(values, H, GRAVITY)
+        out[:, a, f] = (f_h, f_n, f_t) if axis == 0 else (f_h, f_t, f_n)
+    return out
+
+
+@pytest.mark.parametrize("limiter, riemann", PAIRS)
+def test_fluxes_match_a_face_by_face_evaluation(limiter, riemann):
+    # the vectorised loop does the same IEEE operations per face: bitwise equal
+    ny, nx = 5, 7
+    eta, u, v, bed, closed, dx1, dy1 = _tiles(ny, nx)
+    for axis, disp, shape in ((0, dx1, (3, ny, nx + 1)), (1, dy1, (3, ny + 1, nx))):
+        flux = np.full(shape, np.nan)
+        fluxes.face_fluxes(axis, eta, u, v, bed, closed, disp, H, limiter, riemann, GRAVITY, flux)
+        np.testing.assert_array_equal(
+            flux, _reference_fluxes(axis, eta, u, v, bed, closed, disp, limiter, riemann))
+
+
+@pytest.mark.parametrize("limiter, riemann", PAIRS)
+def test_y_faces_are_the_x_faces_of_the_transposed_state(limiter, riemann):
+    ny, nx = 9, 13
+    eta, u, v, bed, closed, dx1, _ = _tiles(ny, nx, seed=11)
+    fx = np.empty((3, ny, nx + 1))
+    fluxes.face_fluxes(0, eta, u, v, bed, closed, dx1, H, limiter, riemann, GRAVITY, fx)
+    t = [np.ascontiguousarray(a.T) for a in (eta, v, u, bed, closed, dx1)]
+    fy = np.empty((3, nx + 1, ny))
+    fluxes.face_fluxes(1, *t[:5], t[5], H, limiter, riemann, GRAVITY, fy)
+    # transposed, x momentum is the y momentum and back
+    np.testing.assert_array_equal(fy[[0, 2, 1]].transpose(0, 2, 1), fx)
+    assert np.isfinite(fx).all() and np.abs(fx[0]).max() > 0.0
+
+
+def test_limiter_and_solver_codes_are_compile_time_constants_in_compiled_code():
+    @njit
+    def slope(kind):
+        return limited_slope(1.0, 2.0, kind)
+
+    @njit
+    def flux(kind):
+        return riemann_flux(kind, 1.0, 0.5, 0.1, 0.5, 0.2, 0.0, GRAVITY)
+
+    for call in (slope, flux):
+        with pytest.raises(TypingError, match="compile-time constant"):
+            call(0)
+    # from Python the codes are plain integers
+    assert limited_slope(1.0, 3.0, LIMITERS["minmod"]) == minmod(1.0, 3.0)
+    assert limited_slope(1.0, 3.0, LIMITERS["superbee"]) == superbee(1.0, 3.0)
+    args = (1.0, 0.5, 0.1, 0.5, 0.2, 0.0, GRAVITY)
+    assert riemann_flux(RIEMANN_SOLVERS["hllc"], *args) == hllc_flux(*args)
