@@ -44,7 +44,7 @@ FRICTION_NONE, FRICTION_MANNING, FRICTION_CHEZY = 0, 1, 2
 # Every helper here is written without branches (selects only) and inlined
 # into the sub-step kernels, so that their cell loops vectorise; a masked-out
 # division by zero gives inf or NaN there instead of raising.
-FAST = {"cache": True, "error_model": "numpy", "inline": "always"}
+FAST = {"cache": True, "error_model": "numpy", "forceinline": True}
 
 
 @njit(**FAST)

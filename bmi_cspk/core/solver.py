@@ -463,8 +463,9 @@ class CsphTvd:
         self._fill_halo(self._h0, 1.0, 1.0)
         self._fill_halo(self._hu0, -1.0, 1.0)
         self._fill_halo(self._hv0, 1.0, -1.0)
-        apply_inflow_ghosts(self._h0, self._hu0, self._hv0, self._bp, self._halo_kinds,
-                            self._bc_q, self._bc_h, self.gravity, self.dry_depth)
+        if self._characteristic_sides():
+            apply_inflow_ghosts(self._h0, self._hu0, self._hv0, self._bp, self._halo_kinds,
+                                self._bc_q, self._bc_h, self.gravity, self.dry_depth)
         self._exchange(self._bp, self._h0, self._hu0, self._hv0)
 
     def _shape_guard(self):
@@ -599,9 +600,15 @@ class CsphTvd:
         self.last_dt = tau
         self.n_steps += 1
 
+    def _characteristic_sides(self):
+        # Checked per call (a BMI caller may change a side between steps): a
+        # run without inflow or level sides never compiles their kernels.
+        return bool((self._halo_kinds >= DISCHARGE).any())
+
     def _fill_stage_halo(self, a, held, parity_x, parity_y):
         self._fill_halo(a, parity_x, parity_y)
-        hold_inflow_ghosts(a, held, self._halo_kinds)
+        if self._characteristic_sides():
+            hold_inflow_ghosts(a, held, self._halo_kinds)
 
     def _fill_theta_halo(self):
         # Only a periodic side has a real donor in its halo; elsewhere the halo

@@ -43,7 +43,7 @@ REAL, WALL, WATERFALL = 0, 1, 2
 
 # The helpers below sit in the sub-step loops and are inlined there; written
 # with selects only, so that those loops vectorise.
-FAST = {"cache": True, "error_model": "numpy", "inline": "always"}
+FAST = {"cache": True, "error_model": "numpy", "forceinline": True}
 
 
 @njit(**FAST)

@@ -36,6 +36,9 @@ POSITIVITY_MARGIN = 1e-12
 # inlined helpers, so that LLVM vectorises them; ``error_model="numpy"`` lets
 # a masked-out division by zero give inf or NaN instead of raising.
 KERNEL = {"parallel": True, "cache": True, "error_model": "numpy", "_nrt": False}
+# Helpers are inlined by LLVM (``forceinline``), not by numba: numba-level
+# inlining of the sub-steps' helpers made their cold compile 10x longer.
+HELPER = {"cache": True, "error_model": "numpy", "forceinline": True}
 
 
 @njit(**KERNEL)
@@ -100,24 +103,24 @@ def tile_velocity(h0, hu0, hv0, h_dry, u0, v0):
 # checks). Their helpers take the neighbours' values as scalars.
 
 
-@njit(cache=True, inline="always")
+@njit(**HELPER)
 def _laplacian(c, east, west, north, south, ax, ay):
     """5-point Laplacian with ``ax = 1/dx^2``, ``ay = 1/dy^2``."""
     return ((east - c) + (west - c)) * ax + ((north - c) + (south - c)) * ay
 
 
-@njit(cache=True, inline="always")
+@njit(**HELPER)
 def _clamp(d, limit):
     return max(-limit, min(limit, d))
 
 
-@njit(cache=True, inline="always")
+@njit(**HELPER)
 def _sink_limited(sigma, h, tau):
     """The source rate, a sink taking at most the water there."""
     return max(sigma, -h / tau)
 
 
-@njit(cache=True, inline="always")
+@njit(**HELPER)
 def _finish_substep(t, tau, h_end, hu_ss, hv_ss, h, hu_n, hv_n, u_n, v_n, visc_x, visc_y,
                     fx, fy, fric_kind, fric, coriolis, wsx, wsy, g, h_dry, max_dx, max_dy):
     """The part a predictor (``t = tau/2``) and a corrector (``t = tau``)
@@ -133,15 +136,17 @@ def _finish_substep(t, tau, h_end, hu_ss, hv_ss, h, hu_n, hv_n, u_n, v_n, visc_x
             _clamp(0.25 * tau * (hv * inv_h + v_n), max_dy))
 
 
-@njit(cache=True, inline="always")
-def _static_term(h_k, b_k, closed_k, w_k, eta_i, b_i):
-    """One neighbour's term of the predictor's gradient (13) with the
-    particles at the centres (weight ``w_k``): the surface difference to a
-    real neighbour, ``b_i - eta_i = -H_i`` to a waterfall, nothing to a wall."""
+@njit(**HELPER)
+def _static_term(h_k, b_k, closed_k, wx_k, wy_k, eta_i, b_i):
+    """One neighbour's (x, y) term of the predictor's gradient (13) with the
+    particles at the centres (weights ``wx_k, wy_k``): the surface difference
+    to a real neighbour, ``b_i - eta_i = -H_i`` to a waterfall, nothing to a
+    wall."""
     eta_k = h_k + b_k
     kind = classify_neighbour(eta_i, b_i, eta_k, b_k, closed_k)
     d = (b_i - eta_i) if kind == WATERFALL else (eta_k - eta_i)
-    return 0.0 if kind == WALL else d * w_k
+    wall = kind == WALL
+    return (0.0 if wall else d * wx_k), (0.0 if wall else d * wy_k)
 
 
 @njit(**KERNEL)
@@ -181,22 +186,38 @@ def lagrangian_predictor(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
             # The 3x3 block written out, so that the cell loop is innermost
             # and vectorises (summed in the order of a loop over rows).
             gx = gy = 0.0
-            gx += _static_term(h0[jj - 1, ii - 1], bp[jj - 1, ii - 1], closed[jj - 1, ii - 1], wx[0, 0], eta_i, b_i)
-            gy += _static_term(h0[jj - 1, ii - 1], bp[jj - 1, ii - 1], closed[jj - 1, ii - 1], wy[0, 0], eta_i, b_i)
-            gx += _static_term(h0[jj - 1, ii], bp[jj - 1, ii], closed[jj - 1, ii], wx[0, 1], eta_i, b_i)
-            gy += _static_term(h0[jj - 1, ii], bp[jj - 1, ii], closed[jj - 1, ii], wy[0, 1], eta_i, b_i)
-            gx += _static_term(h0[jj - 1, ii + 1], bp[jj - 1, ii + 1], closed[jj - 1, ii + 1], wx[0, 2], eta_i, b_i)
-            gy += _static_term(h0[jj - 1, ii + 1], bp[jj - 1, ii + 1], closed[jj - 1, ii + 1], wy[0, 2], eta_i, b_i)
-            gx += _static_term(h0[jj, ii - 1], bp[jj, ii - 1], closed[jj, ii - 1], wx[1, 0], eta_i, b_i)
-            gy += _static_term(h0[jj, ii - 1], bp[jj, ii - 1], closed[jj, ii - 1], wy[1, 0], eta_i, b_i)
-            gx += _static_term(h0[jj, ii + 1], bp[jj, ii + 1], closed[jj, ii + 1], wx[1, 2], eta_i, b_i)
-            gy += _static_term(h0[jj, ii + 1], bp[jj, ii + 1], closed[jj, ii + 1], wy[1, 2], eta_i, b_i)
-            gx += _static_term(h0[jj + 1, ii - 1], bp[jj + 1, ii - 1], closed[jj + 1, ii - 1], wx[2, 0], eta_i, b_i)
-            gy += _static_term(h0[jj + 1, ii - 1], bp[jj + 1, ii - 1], closed[jj + 1, ii - 1], wy[2, 0], eta_i, b_i)
-            gx += _static_term(h0[jj + 1, ii], bp[jj + 1, ii], closed[jj + 1, ii], wx[2, 1], eta_i, b_i)
-            gy += _static_term(h0[jj + 1, ii], bp[jj + 1, ii], closed[jj + 1, ii], wy[2, 1], eta_i, b_i)
-            gx += _static_term(h0[jj + 1, ii + 1], bp[jj + 1, ii + 1], closed[jj + 1, ii + 1], wx[2, 2], eta_i, b_i)
-            gy += _static_term(h0[jj + 1, ii + 1], bp[jj + 1, ii + 1], closed[jj + 1, ii + 1], wy[2, 2], eta_i, b_i)
+            tx, ty = _static_term(h0[jj - 1, ii - 1], bp[jj - 1, ii - 1], closed[jj - 1, ii - 1], wx[0, 0], wy[0, 0],
+                                  eta_i, b_i)
+            gx += tx
+            gy += ty
+            tx, ty = _static_term(h0[jj - 1, ii], bp[jj - 1, ii], closed[jj - 1, ii], wx[0, 1], wy[0, 1],
+                                  eta_i, b_i)
+            gx += tx
+            gy += ty
+            tx, ty = _static_term(h0[jj - 1, ii + 1], bp[jj - 1, ii + 1], closed[jj - 1, ii + 1], wx[0, 2], wy[0, 2],
+                                  eta_i, b_i)
+            gx += tx
+            gy += ty
+            tx, ty = _static_term(h0[jj, ii - 1], bp[jj, ii - 1], closed[jj, ii - 1], wx[1, 0], wy[1, 0],
+                                  eta_i, b_i)
+            gx += tx
+            gy += ty
+            tx, ty = _static_term(h0[jj, ii + 1], bp[jj, ii + 1], closed[jj, ii + 1], wx[1, 2], wy[1, 2],
+                                  eta_i, b_i)
+            gx += tx
+            gy += ty
+            tx, ty = _static_term(h0[jj + 1, ii - 1], bp[jj + 1, ii - 1], closed[jj + 1, ii - 1], wx[2, 0], wy[2, 0],
+                                  eta_i, b_i)
+            gx += tx
+            gy += ty
+            tx, ty = _static_term(h0[jj + 1, ii], bp[jj + 1, ii], closed[jj + 1, ii], wx[2, 1], wy[2, 1],
+                                  eta_i, b_i)
+            gx += tx
+            gy += ty
+            tx, ty = _static_term(h0[jj + 1, ii + 1], bp[jj + 1, ii + 1], closed[jj + 1, ii + 1], wx[2, 2], wy[2, 2],
+                                  eta_i, b_i)
+            gx += tx
+            gy += ty
             wet = h > 0.0
             hu_ss = hu0[jj, ii] - half * g * h * (gx if wet else 0.0)
             hv_ss = hv0[jj, ii] - half * g * h * (gy if wet else 0.0)
@@ -215,7 +236,7 @@ def lagrangian_predictor(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
         bad[j] = nbad
 
 
-@njit(cache=True, inline="always")
+@njit(**HELPER)
 def _moving_term(h_k, b_k, closed_k, rx, ry, wx_k, wy_k, eta_i, b_i, h_half, inv_mx, inv_my,
                  inv_hs):
     """One neighbour's term of the corrector's gradient (13) at the predicted
@@ -368,7 +389,7 @@ def positivity_factors(tau, dx, dy, h1, closed, fx, fy, theta):
             theta[jj, ii] = 1.0 if closed[jj, ii] != 0 else t
 
 
-@njit(cache=True, inline="always")
+@njit(**HELPER)
 def _donor_factor(mass_flux, theta_behind, theta_ahead):
     """The positivity factor of a face's donor, the upwind cell of its mass flux."""
     return theta_behind if mass_flux > 0.0 else theta_ahead
