@@ -50,10 +50,12 @@ def test_quick_run_writes_a_complete_record(quick_record):
 def test_profile_wrappers_are_removed(quick_record):
     from bmi_cspk.core import solver, stages
 
+    # the originals again, not the timing wrappers (face_fluxes is a Python
+    # function that picks the kernel compiled for its limiter and solver)
     for name in bench.STAGE_KERNELS:
-        assert hasattr(getattr(stages, name), "py_func"), name  # the numba dispatcher again
+        assert getattr(stages, name).__name__ == name, name
     for name in bench.HALO_KERNELS:
-        assert hasattr(getattr(solver, name), "py_func"), name
+        assert getattr(solver, name).__name__ == name, name
 
 
 def test_working_arrays_count_each_buffer_once():
