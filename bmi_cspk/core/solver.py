@@ -374,6 +374,7 @@ class CsphTvd:
         self._closed_p = cl > 0.5
         # the sub-step kernels read the mask as bytes (see ``stages``)
         self._closed_u8 = self._closed_p.view(np.uint8)
+        self._open = ~self._closed_p[G:-G, G:-G]
 
     # ------------------------------------------------------------- properties
     @property
@@ -407,8 +408,7 @@ class CsphTvd:
 
     def volume(self):
         """Water volume [m^3] in the active (not closed) cells."""
-        stages.row_volume(self.depth, self._closed_u8, self._row)
-        return self._global_sum(float(self._row.sum())) * self.dx * self.dy
+        return self._global_sum(float(np.sum(self.depth, where=self._open))) * self.dx * self.dy
 
     @property
     def mass_balance(self):

@@ -60,7 +60,7 @@ def load_tile(depth, hu, hv, bed, closed, dx, dy, g, h_dry, h0, hu0, hv0, bp, ba
     ny, nx = depth.shape
     ax = 1.0 / dx if nx > 1 else 0.0
     ay = 1.0 / dy if ny > 1 else 0.0
-    for j in prange(ny):
+    for j in prange(0, ny):
         nbad = 0
         r = 0.0
         for i in range(nx):
@@ -89,7 +89,7 @@ def tile_velocity(h0, hu0, hv0, h_dry, u0, v0):
     """``U^n`` over the whole padded tile (its halo already filled), read by
     both sub-steps: the particles' starting velocity and the viscous term."""
     nyp, nxp = h0.shape
-    for jj in prange(nyp):
+    for jj in prange(0, nyp):
         for ii in range(nxp):
             u0[jj, ii] = velocity(h0[jj, ii], hu0[jj, ii], h_dry)
             v0[jj, ii] = velocity(h0[jj, ii], hv0[jj, ii], h_dry)
@@ -171,7 +171,7 @@ def lagrangian_predictor(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
     ay = 1.0 / (dy * dy)
     max_dx = MAX_DISPLACEMENT * dx
     max_dy = MAX_DISPLACEMENT * dy
-    for j in prange(ny):
+    for j in prange(0, ny):
         nbad = 0
         for i in range(nx):
             jj, ii = j + G, i + G
@@ -275,7 +275,7 @@ def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
     ay = 1.0 / (dy * dy)
     max_dx = MAX_DISPLACEMENT * dx
     max_dy = MAX_DISPLACEMENT * dy
-    for j in prange(ny):
+    for j in prange(0, ny):
         for i in range(nx):
             jj, ii = j + G, i + G
             h = h0[jj, ii]
@@ -360,7 +360,7 @@ def midpoint_state(h0, hu0, hv0, h1, hu1, hv1, bp, h_dry, eta_m, u_m, v_m):
     """``q^{n+1/2} = (<q>^n + <q>^{n+1}) / 2`` as surface and velocities, over
     the whole padded tile (the halos of both inputs are already filled)."""
     nyp, nxp = h0.shape
-    for jj in prange(nyp):
+    for jj in prange(0, nyp):
         for ii in range(nxp):
             h = 0.5 * (h0[jj, ii] + h1[jj, ii])
             eta_m[jj, ii] = h + bp[jj, ii]
@@ -379,7 +379,7 @@ def positivity_factors(tau, dx, dy, h1, closed, fx, fy, theta):
     ny, nx = nyp - 2 * G, nxp - 2 * G
     rx = tau / dx
     ry = tau / dy
-    for j in prange(ny):
+    for j in prange(0, ny):
         for i in range(nx):
             jj, ii = j + G, i + G
             out = rx * (max(fx[0, j, i + 1], 0.0) + max(-fx[0, j, i], 0.0)) + ry * (
@@ -403,11 +403,13 @@ def limit_mass_fluxes(fx, fy, theta):
     fluxes stay as the step's face discharges. Scaling keeps the sign, so
     the donor is the same before and after."""
     ny, nf = fx.shape[1], fx.shape[2]
-    for j in prange(ny):
-        for f in range(nf):
-            fx[0, j, f] *= _donor_factor(fx[0, j, f], theta[j + G, G - 1 + f], theta[j + G, G + f])
-    nr, nx = fy.shape[1], fy.shape[2]
-    for a in prange(nr):
+    nx = fy.shape[2]
+    # one parallel loop over the rows of y faces (one more than cell rows),
+    # each also taking the x faces of its cell row: one region, one compile
+    for a in prange(0, ny + 1):
+        if a < ny:
+            for f in range(nf):
+                fx[0, a, f] *= _donor_factor(fx[0, a, f], theta[a + G, G - 1 + f], theta[a + G, G + f])
         for i in range(nx):
             fy[0, a, i] *= _donor_factor(fy[0, a, i], theta[G - 1 + a, i + G], theta[G + a, i + G])
 
@@ -422,7 +424,7 @@ def apply_fluxes(tau, dx, dy, h1, hu1, hv1, closed, fx, fy, theta, depth, hu, hv
     ny, nx = depth.shape
     rx = tau / dx
     ry = tau / dy
-    for j in prange(ny):
+    for j in prange(0, ny):
         for i in range(nx):
             jj, ii = j + G, i + G
             tw = _donor_factor(fx[0, j, i], theta[jj, ii - 1], theta[jj, ii])
@@ -469,14 +471,3 @@ def boundary_exchange(fx, fy, kinds, tau, dx, dy):
             outflow += max(q, 0.0)
             inflow += max(-q, 0.0)
     return inflow, outflow
-
-
-@njit(**KERNEL)
-def row_volume(depth, closed, row_sum):
-    """Per-row sum of the depth of active cells (times dx dy gives volume)."""
-    ny, nx = depth.shape
-    for j in prange(ny):
-        s = 0.0
-        for i in range(nx):
-            s += 0.0 if closed[j + G, i + G] != 0 else depth[j, i]
-        row_sum[j] = s
