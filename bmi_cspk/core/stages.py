@@ -403,13 +403,11 @@ def limit_mass_fluxes(fx, fy, theta):
     fluxes stay as the step's face discharges. Scaling keeps the sign, so
     the donor is the same before and after."""
     ny, nf = fx.shape[1], fx.shape[2]
-    nx = fy.shape[2]
-    # one parallel loop over the rows of y faces (one more than cell rows),
-    # each also taking the x faces of its cell row: one region, one compile
-    for a in prange(0, ny + 1):
-        if a < ny:
-            for f in range(nf):
-                fx[0, a, f] *= _donor_factor(fx[0, a, f], theta[a + G, G - 1 + f], theta[a + G, G + f])
+    for j in prange(0, ny):
+        for f in range(nf):
+            fx[0, j, f] *= _donor_factor(fx[0, j, f], theta[j + G, G - 1 + f], theta[j + G, G + f])
+    nr, nx = fy.shape[1], fy.shape[2]
+    for a in prange(0, nr):
         for i in range(nx):
             fy[0, a, i] *= _donor_factor(fy[0, a, i], theta[G - 1 + a, i + G], theta[G + a, i + G])
 
