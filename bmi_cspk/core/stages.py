@@ -236,6 +236,20 @@ def lagrangian_predictor(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
         bad[j] = nbad
 
 
+@njit(cache=True, error_model="numpy", fastmath={"reassoc", "nsz"})
+def _applied_source(j, tau, h0, closed, source):
+    """Source depth ``sum tau sigma`` the corrector applies to row j, for the
+    budget. Its own loop, summed in any order (``reassoc``): a sum in the cell
+    loop would keep that loop from vectorising, and a strictly ordered sum
+    here costs a third of the corrector (12 of 38 ns/cell on one core)."""
+    nx = source.shape[1]
+    src = 0.0
+    for i in range(nx):
+        h = h0[j + G, i + G]
+        src += 0.0 if closed[j + G, i + G] != 0 else tau * _sink_limited(source[j, i], h, tau)
+    return src
+
+
 @njit(**HELPER)
 def _moving_term(h_k, b_k, closed_k, rx, ry, wx_k, wy_k, eta_i, b_i, h_half, inv_mx, inv_my,
                  inv_hs):
@@ -276,9 +290,11 @@ def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
     max_dx = MAX_DISPLACEMENT * dx
     max_dy = MAX_DISPLACEMENT * dy
     for j in prange(0, ny):
+        sources = 0  # cells of the row with a source or sink
         for i in range(nx):
             jj, ii = j + G, i + G
             h = h0[jj, ii]
+            sources += 0 if source[j, i] == 0.0 else 1
             h_new = h + tau * _sink_limited(source[j, i], h, tau)
             h_half = hp[jj, ii]
             b_i = bp[jj, ii]
@@ -346,13 +362,8 @@ def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
             hv1[jj, ii] = 0.0 if cl else hv
             dx1[jj, ii] = 0.0 if cl else disp_x
             dy1[jj, ii] = 0.0 if cl else disp_y
-        # The applied source, in its own loop: a floating-point sum would keep
-        # the loop above from vectorising.
-        src = 0.0
-        for i in range(nx):
-            h = h0[j + G, i + G]
-            src += 0.0 if closed[j + G, i + G] != 0 else tau * _sink_limited(source[j, i], h, tau)
-        row_source[j] = src
+        # a row without sources applies exactly nothing (sigma = max(0, -h/tau) = 0)
+        row_source[j] = _applied_source(j, tau, h0, closed, source) if sources > 0 else 0.0
 
 
 @njit(**KERNEL)
