@@ -29,10 +29,10 @@ from bmi_cspk.parallel.selftest import run, scenario
 
 HUGO = Path(__file__).resolve().parents[2] / "shared" / "data" / "hugo_site.asc"
 FIELDS = ("depth", "hu", "hv", "face_flux_x", "face_flux_y")
-# Fields exchanged per step: depth, discharges and bed at the start; the
-# predicted depth and displacements; the corrected state and displacements;
-# the positivity factors.
-FIELDS_EXCHANGED_PER_STEP = 4 + 3 + 5 + 1
+# Fields exchanged per step: depth, discharges, velocity and bed at the start;
+# the predicted depth and displacements; the corrected state and
+# displacements; the positivity factors.
+FIELDS_EXCHANGED_PER_STEP = 6 + 3 + 5 + 1
 
 
 def _mpiexec():

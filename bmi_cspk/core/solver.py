@@ -456,17 +456,25 @@ class CsphTvd:
         self._shape_guard()
         stages.load_tile(self.depth, self.hu, self.hv, self.bed, self._closed_u8, self.dx, self.dy,
                          self.gravity, self.dry_depth, self._h0, self._hu0, self._hv0, self._bp,
-                         self._bad, self._row_rate)
+                         self._u0, self._v0, self._bad, self._row_rate)
         if self._any_tile(self._bad.any()):
             self._report_bad_state()
         fill_bed_ghosts(self._bp, self._halo_kinds)
         self._fill_halo(self._h0, 1.0, 1.0)
         self._fill_halo(self._hu0, -1.0, 1.0)
         self._fill_halo(self._hv0, 1.0, -1.0)
+        # U^n: mirrored, copied or wrapped with the discharges' parities it is
+        # exactly the velocity of the ghost states (the sign of a quotient
+        # follows its numerator) ...
+        self._fill_halo(self._u0, -1.0, 1.0)
+        self._fill_halo(self._v0, 1.0, -1.0)
         if self._characteristic_sides():
             apply_inflow_ghosts(self._h0, self._hu0, self._hv0, self._bp, self._halo_kinds,
                                 self._bc_q, self._bc_h, self.gravity, self.dry_depth)
-        self._exchange(self._bp, self._h0, self._hu0, self._hv0)
+            # ... except where inflow ghosts are imposed: recomputed there
+            stages.tile_velocity(self._h0, self._hu0, self._hv0, self.dry_depth, self._u0,
+                                 self._v0)
+        self._exchange(self._bp, self._h0, self._hu0, self._hv0, self._u0, self._v0)
 
     def _shape_guard(self):
         for name in ("depth", "hu", "hv", "bed", "source", "force_x", "force_y",
@@ -554,8 +562,6 @@ class CsphTvd:
     def _advance(self, tau):
         g, hd, dx, dy = self.gravity, self.dry_depth, self.dx, self.dy
         fric = self.chezy if self._fric_kind == FRICTION_CHEZY else self.manning_n
-        # U^n over the padded tile, from the filled halos: no fill of its own
-        stages.tile_velocity(self._h0, self._hu0, self._hv0, hd, self._u0, self._v0)
         common = (self._h0, self._hu0, self._hv0, self._u0, self._v0, self._bp, self._closed_u8,
                   self.source,
                   self.force_x, self.force_y, self._fric_kind, fric, self.coriolis,

@@ -42,9 +42,11 @@ HELPER = {"cache": True, "error_model": "numpy", "forceinline": True}
 
 
 @njit(**KERNEL)
-def load_tile(depth, hu, hv, bed, closed, dx, dy, g, h_dry, h0, hu0, hv0, bp, bad, row_rate):
-    """Copy the state into the physical part of the tiles, check it, and take
-    the largest signal rate of each row.
+def load_tile(depth, hu, hv, bed, closed, dx, dy, g, h_dry, h0, hu0, hv0, bp, u0, v0, bad,
+              row_rate):
+    """Copy the state into the physical part of the tiles with its velocity
+    ``U^n`` (``u0, v0``, read by both sub-steps), check it, and take the
+    largest signal rate of each row.
 
     ``bad[j]`` counts, per row, active cells whose bed is not finite, whose
     depth is negative or not finite, or whose discharge is not finite; the
@@ -75,6 +77,8 @@ def load_tile(depth, hu, hv, bed, closed, dx, dy, g, h_dry, h0, hu0, hv0, bp, ba
             hu0[jj, ii] = 0.0 if cl else hu[j, i]
             hv0[jj, ii] = 0.0 if cl else hv[j, i]
             bp[jj, ii] = b if math.isfinite(b) else 0.0
+            u0[jj, ii] = 0.0 if cl else velocity(h, hu[j, i], h_dry)
+            v0[jj, ii] = 0.0 if cl else velocity(h, hv[j, i], h_dry)
             u = abs(hu[j, i] / h)
             v = abs(hv[j, i] / h)
             c = math.sqrt(g * h)
@@ -86,8 +90,8 @@ def load_tile(depth, hu, hv, bed, closed, dx, dy, g, h_dry, h0, hu0, hv0, bp, ba
 
 @njit(**KERNEL)
 def tile_velocity(h0, hu0, hv0, h_dry, u0, v0):
-    """``U^n`` over the whole padded tile (its halo already filled), read by
-    both sub-steps: the particles' starting velocity and the viscous term."""
+    """``U^n`` over the whole padded tile, recomputed after inflow ghost
+    states were imposed (``load_tile`` gives the physical cells)."""
     nyp, nxp = h0.shape
     for jj in prange(0, nyp):
         for ii in range(nxp):

@@ -60,7 +60,7 @@ def _communicate(s):
     """The exchanges and reductions of one step, in the order of
     ``CsphTvd._load`` and ``CsphTvd._advance``, without the kernels."""
     s._any_tile(False)
-    s._exchange(s._bp, s._h0, s._hu0, s._hv0)
+    s._exchange(s._bp, s._h0, s._hu0, s._hv0, s._u0, s._v0)
     s._global_max(0.0)
     s._any_tile(False)
     s._exchange(s._hp, s._dxp, s._dyp)

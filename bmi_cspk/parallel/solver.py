@@ -9,7 +9,7 @@ the hooks of ``CsphTvd``:
   global boundary spec (the shared sides are marked periodic for them, so no
   boundary condition acts there), then :class:`.halo.HaloExchange` overwrites
   the shared sides with the neighbours' cells -- after the stage that filled
-  them, for every field the next stage reads: depth, discharges and bed
+  them, for every field the next stage reads: depth, discharges, velocity and bed
   (``_load``), the predicted depth and particle displacements, the corrected
   state and displacements, the positivity factors, and once the closed mask;
 * the time step is the minimum over tiles (``Allreduce`` of the largest
