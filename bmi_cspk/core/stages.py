@@ -64,7 +64,6 @@ def load_tile(depth, hu, hv, bed, closed, dx, dy, g, h_dry, h0, hu0, hv0, bp, u0
     ay = 1.0 / dy if ny > 1 else 0.0
     for j in prange(0, ny):
         nbad = 0
-        r = 0.0
         for i in range(nx):
             jj, ii = j + G, i + G
             h = depth[j, i]
@@ -79,13 +78,27 @@ def load_tile(depth, hu, hv, bed, closed, dx, dy, g, h_dry, h0, hu0, hv0, bp, u0
             bp[jj, ii] = b if math.isfinite(b) else 0.0
             u0[jj, ii] = 0.0 if cl else velocity(h, hu[j, i], h_dry)
             v0[jj, ii] = 0.0 if cl else velocity(h, hv[j, i], h_dry)
-            u = abs(hu[j, i] / h)
-            v = abs(hv[j, i] / h)
-            c = math.sqrt(g * h)
-            wet = (h >= h_dry) & (closed[jj, ii] == 0)
-            r = max(r, 2.0 * (u * ax + v * ay) if wet else 0.0, (u + c) * ax + (v + c) * ay if wet else 0.0)
         bad[j] = nbad
-        row_rate[j] = r
+        row_rate[j] = _row_signal_rate(j, h0, u0, v0, closed, ax, ay, g, h_dry)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"nnan", "nsz", "reassoc"})
+def _row_signal_rate(j, h0, u0, v0, closed, ax, ay, g, h_dry):
+    """Largest ``1 / tau`` of (26) over the wet cells of row j (see
+    ``load_tile``). Its own loop, taken in any order: a maximum is exact in any
+    order, and an ordered one would keep the load from vectorising. (A state
+    with a NaN never gets here: the load's check raises first.)"""
+    nx = h0.shape[1] - 2 * G
+    r = 0.0
+    for i in range(nx):
+        jj, ii = j + G, i + G
+        h = h0[jj, ii]
+        u = abs(u0[jj, ii])
+        v = abs(v0[jj, ii])
+        c = math.sqrt(g * h)
+        wet = (h >= h_dry) & (closed[jj, ii] == 0)
+        r = max(r, 2.0 * (u * ax + v * ay) if wet else 0.0, (u + c) * ax + (v + c) * ay if wet else 0.0)
+    return r
 
 
 @njit(**KERNEL)
