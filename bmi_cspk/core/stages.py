@@ -192,6 +192,7 @@ def lagrangian_predictor(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
         nbad = 0
         for i in range(nx):
             jj, ii = j + G, i + G
+            js, jn, iw, ie = jj - 1, jj + 1, ii - 1, ii + 1  # the 3x3 block
             ok = (math.isfinite(source[j, i] + fx[j, i] + fy[j, i] + wsx[j, i] + wsy[j, i])
                   & (fric[j, i] >= 0.0) & math.isfinite(fric[j, i]))
             nbad += 0 if (ok | (closed[jj, ii] != 0)) else 1
@@ -203,35 +204,35 @@ def lagrangian_predictor(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
             # The 3x3 block written out, so that the cell loop is innermost
             # and vectorises (summed in the order of a loop over rows).
             gx = gy = 0.0
-            tx, ty = _static_term(h0[jj - 1, ii - 1], bp[jj - 1, ii - 1], closed[jj - 1, ii - 1], wx[0, 0], wy[0, 0],
+            tx, ty = _static_term(h0[js, iw], bp[js, iw], closed[js, iw], wx[0, 0], wy[0, 0],
                                   eta_i, b_i)
             gx += tx
             gy += ty
-            tx, ty = _static_term(h0[jj - 1, ii], bp[jj - 1, ii], closed[jj - 1, ii], wx[0, 1], wy[0, 1],
+            tx, ty = _static_term(h0[js, ii], bp[js, ii], closed[js, ii], wx[0, 1], wy[0, 1],
                                   eta_i, b_i)
             gx += tx
             gy += ty
-            tx, ty = _static_term(h0[jj - 1, ii + 1], bp[jj - 1, ii + 1], closed[jj - 1, ii + 1], wx[0, 2], wy[0, 2],
+            tx, ty = _static_term(h0[js, ie], bp[js, ie], closed[js, ie], wx[0, 2], wy[0, 2],
                                   eta_i, b_i)
             gx += tx
             gy += ty
-            tx, ty = _static_term(h0[jj, ii - 1], bp[jj, ii - 1], closed[jj, ii - 1], wx[1, 0], wy[1, 0],
+            tx, ty = _static_term(h0[jj, iw], bp[jj, iw], closed[jj, iw], wx[1, 0], wy[1, 0],
                                   eta_i, b_i)
             gx += tx
             gy += ty
-            tx, ty = _static_term(h0[jj, ii + 1], bp[jj, ii + 1], closed[jj, ii + 1], wx[1, 2], wy[1, 2],
+            tx, ty = _static_term(h0[jj, ie], bp[jj, ie], closed[jj, ie], wx[1, 2], wy[1, 2],
                                   eta_i, b_i)
             gx += tx
             gy += ty
-            tx, ty = _static_term(h0[jj + 1, ii - 1], bp[jj + 1, ii - 1], closed[jj + 1, ii - 1], wx[2, 0], wy[2, 0],
+            tx, ty = _static_term(h0[jn, iw], bp[jn, iw], closed[jn, iw], wx[2, 0], wy[2, 0],
                                   eta_i, b_i)
             gx += tx
             gy += ty
-            tx, ty = _static_term(h0[jj + 1, ii], bp[jj + 1, ii], closed[jj + 1, ii], wx[2, 1], wy[2, 1],
+            tx, ty = _static_term(h0[jn, ii], bp[jn, ii], closed[jn, ii], wx[2, 1], wy[2, 1],
                                   eta_i, b_i)
             gx += tx
             gy += ty
-            tx, ty = _static_term(h0[jj + 1, ii + 1], bp[jj + 1, ii + 1], closed[jj + 1, ii + 1], wx[2, 2], wy[2, 2],
+            tx, ty = _static_term(h0[jn, ie], bp[jn, ie], closed[jn, ie], wx[2, 2], wy[2, 2],
                                   eta_i, b_i)
             gx += tx
             gy += ty
@@ -240,8 +241,8 @@ def lagrangian_predictor(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
             hv_ss = hv0[jj, ii] - half * g * h * (gy if wet else 0.0)
             u_n = u0[jj, ii]
             v_n = v0[jj, ii]
-            vx = nu * _laplacian(u_n, u0[jj, ii + 1], u0[jj, ii - 1], u0[jj + 1, ii], u0[jj - 1, ii], ax, ay)
-            vy = nu * _laplacian(v_n, v0[jj, ii + 1], v0[jj, ii - 1], v0[jj + 1, ii], v0[jj - 1, ii], ax, ay)
+            vx = nu * _laplacian(u_n, u0[jj, ie], u0[jj, iw], u0[jn, ii], u0[js, ii], ax, ay)
+            vy = nu * _laplacian(v_n, v0[jj, ie], v0[jj, iw], v0[jn, ii], v0[js, ii], ax, ay)
             _, _, disp_x, disp_y = _finish_substep(
                 half, tau, h_half, hu_ss, hv_ss, h, hu0[jj, ii], hv0[jj, ii], u_n, v_n, vx, vy,
                 fx[j, i], fy[j, i], fric_kind, fric[j, i], coriolis, wsx[j, i], wsy[j, i], g,
@@ -310,6 +311,7 @@ def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
         sources = 0  # cells of the row with a source or sink
         for i in range(nx):
             jj, ii = j + G, i + G
+            js, jn, iw, ie = jj - 1, jj + 1, ii - 1, ii + 1  # the 3x3 block
             h = h0[jj, ii]
             sources += 0 if source[j, i] == 0.0 else 1
             h_new = h + tau * _sink_limited(source[j, i], h, tau)
@@ -322,43 +324,43 @@ def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
             # and vectorises (summed in the order of a loop over rows);
             # r_i - r_k = (r0_i - r0_k) + (d_i - d_k).
             gx = gy = 0.0
-            tx, ty = _moving_term(hp[jj - 1, ii - 1], bp[jj - 1, ii - 1], closed[jj - 1, ii - 1],
-                                  dx + (dxi - dxp[jj - 1, ii - 1]), dy + (dyi - dyp[jj - 1, ii - 1]),
+            tx, ty = _moving_term(hp[js, iw], bp[js, iw], closed[js, iw],
+                                  dx + (dxi - dxp[js, iw]), dy + (dyi - dyp[js, iw]),
                                   wx[0, 0], wy[0, 0], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
             gx += tx
             gy += ty
-            tx, ty = _moving_term(hp[jj - 1, ii], bp[jj - 1, ii], closed[jj - 1, ii],
-                                  (dxi - dxp[jj - 1, ii]), dy + (dyi - dyp[jj - 1, ii]),
+            tx, ty = _moving_term(hp[js, ii], bp[js, ii], closed[js, ii],
+                                  (dxi - dxp[js, ii]), dy + (dyi - dyp[js, ii]),
                                   wx[0, 1], wy[0, 1], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
             gx += tx
             gy += ty
-            tx, ty = _moving_term(hp[jj - 1, ii + 1], bp[jj - 1, ii + 1], closed[jj - 1, ii + 1],
-                                  -dx + (dxi - dxp[jj - 1, ii + 1]), dy + (dyi - dyp[jj - 1, ii + 1]),
+            tx, ty = _moving_term(hp[js, ie], bp[js, ie], closed[js, ie],
+                                  -dx + (dxi - dxp[js, ie]), dy + (dyi - dyp[js, ie]),
                                   wx[0, 2], wy[0, 2], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
             gx += tx
             gy += ty
-            tx, ty = _moving_term(hp[jj, ii - 1], bp[jj, ii - 1], closed[jj, ii - 1],
-                                  dx + (dxi - dxp[jj, ii - 1]), (dyi - dyp[jj, ii - 1]),
+            tx, ty = _moving_term(hp[jj, iw], bp[jj, iw], closed[jj, iw],
+                                  dx + (dxi - dxp[jj, iw]), (dyi - dyp[jj, iw]),
                                   wx[1, 0], wy[1, 0], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
             gx += tx
             gy += ty
-            tx, ty = _moving_term(hp[jj, ii + 1], bp[jj, ii + 1], closed[jj, ii + 1],
-                                  -dx + (dxi - dxp[jj, ii + 1]), (dyi - dyp[jj, ii + 1]),
+            tx, ty = _moving_term(hp[jj, ie], bp[jj, ie], closed[jj, ie],
+                                  -dx + (dxi - dxp[jj, ie]), (dyi - dyp[jj, ie]),
                                   wx[1, 2], wy[1, 2], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
             gx += tx
             gy += ty
-            tx, ty = _moving_term(hp[jj + 1, ii - 1], bp[jj + 1, ii - 1], closed[jj + 1, ii - 1],
-                                  dx + (dxi - dxp[jj + 1, ii - 1]), -dy + (dyi - dyp[jj + 1, ii - 1]),
+            tx, ty = _moving_term(hp[jn, iw], bp[jn, iw], closed[jn, iw],
+                                  dx + (dxi - dxp[jn, iw]), -dy + (dyi - dyp[jn, iw]),
                                   wx[2, 0], wy[2, 0], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
             gx += tx
             gy += ty
-            tx, ty = _moving_term(hp[jj + 1, ii], bp[jj + 1, ii], closed[jj + 1, ii],
-                                  (dxi - dxp[jj + 1, ii]), -dy + (dyi - dyp[jj + 1, ii]),
+            tx, ty = _moving_term(hp[jn, ii], bp[jn, ii], closed[jn, ii],
+                                  (dxi - dxp[jn, ii]), -dy + (dyi - dyp[jn, ii]),
                                   wx[2, 1], wy[2, 1], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
             gx += tx
             gy += ty
-            tx, ty = _moving_term(hp[jj + 1, ii + 1], bp[jj + 1, ii + 1], closed[jj + 1, ii + 1],
-                                  -dx + (dxi - dxp[jj + 1, ii + 1]), -dy + (dyi - dyp[jj + 1, ii + 1]),
+            tx, ty = _moving_term(hp[jn, ie], bp[jn, ie], closed[jn, ie],
+                                  -dx + (dxi - dxp[jn, ie]), -dy + (dyi - dyp[jn, ie]),
                                   wx[2, 2], wy[2, 2], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
             gx += tx
             gy += ty
@@ -367,8 +369,8 @@ def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
             hv_ss = hv0[jj, ii] - tau * g * h_half * (gy if wet else 0.0)
             u_n = u0[jj, ii]
             v_n = v0[jj, ii]
-            vx = nu * _laplacian(u_n, u0[jj, ii + 1], u0[jj, ii - 1], u0[jj + 1, ii], u0[jj - 1, ii], ax, ay)
-            vy = nu * _laplacian(v_n, v0[jj, ii + 1], v0[jj, ii - 1], v0[jj + 1, ii], v0[jj - 1, ii], ax, ay)
+            vx = nu * _laplacian(u_n, u0[jj, ie], u0[jj, iw], u0[jn, ii], u0[js, ii], ax, ay)
+            vy = nu * _laplacian(v_n, v0[jj, ie], v0[jj, iw], v0[jn, ii], v0[js, ii], ax, ay)
             hu, hv, disp_x, disp_y = _finish_substep(
                 tau, tau, h_new, hu_ss, hv_ss, h, hu0[jj, ii], hv0[jj, ii], u_n, v_n, vx, vy,
                 fx[j, i], fy[j, i], fric_kind, fric[j, i], coriolis, wsx[j, i], wsy[j, i], g,
