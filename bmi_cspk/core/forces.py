@@ -93,10 +93,11 @@ def _cbrt_reduce(m, scale, step):
 
 @njit(**FAST)
 def cbrt_positive(x):
-    """Cube root of ``x`` in ``[2^-189, 2^189]`` (1e-57 to 1e57) by arithmetic only (libm's cbrt
-    is a call the vectoriser cannot cross): range reduction to ``[1, 8)`` by
-    exact powers of two, a quartic first guess (5e-3) and two Halley steps
-    (cubic convergence: 1e-7, then round-off). ``x <= 0`` gives 0."""
+    """Cube root of ``x`` in ``[2^-189, 2^189]`` (1e-57 to 1e57) by arithmetic
+    only (libm's cbrt is a call the vectoriser cannot cross): range reduction
+    to ``[1, 8)`` by exact powers of two, a quartic first guess (5e-3) and two
+    Halley steps (cubic convergence: 1e-7, then round-off). ``x <= 0`` gives
+    0."""
     m, scale = _cbrt_reduce(x, 1.0, _S32)
     m, scale = _cbrt_reduce(m, scale, _S16)
     m, scale = _cbrt_reduce(m, scale, _S8)
@@ -106,7 +107,9 @@ def cbrt_positive(x):
     low = m < 1.0
     m = m * 8.0 if low else m
     scale = scale * 0.5 if low else scale
-    y = 0.648113736 + m * (0.422924391 + m * (-0.0733267142 + m * (0.00796603547 - 0.000347020774 * m)))
+    # quartic fit of cbrt on [1, 8), relative error 5e-3
+    y = 0.648113736 + m * (0.422924391 + m * (-0.0733267142
+                                              + m * (0.00796603547 - 0.000347020774 * m)))
     y3 = y * y * y
     y = y * (y3 + 2.0 * m) / (2.0 * y3 + m)
     y3 = y * y * y

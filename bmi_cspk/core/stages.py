@@ -86,8 +86,9 @@ def load_tile(depth, hu, hv, bed, closed, dx, dy, g, h_dry, h0, hu0, hv0, bp, u0
 def _row_signal_rate(j, h0, u0, v0, closed, ax, ay, g, h_dry):
     """Largest ``1 / tau`` of (26) over the wet cells of row j (see
     ``load_tile``). Its own loop, taken in any order: a maximum is exact in any
-    order, and an ordered one would keep the load from vectorising. (A state
-    with a NaN never gets here: the load's check raises first.)"""
+    order, and an ordered one would keep the load from vectorising. (``nnan``:
+    a state with a NaN gives a meaningless rate, which is never used, as the
+    load's check then raises.)"""
     nx = h0.shape[1] - 2 * G
     r = 0.0
     for i in range(nx):
@@ -97,7 +98,8 @@ def _row_signal_rate(j, h0, u0, v0, closed, ax, ay, g, h_dry):
         v = abs(v0[jj, ii])
         c = math.sqrt(g * h)
         wet = (h >= h_dry) & (closed[jj, ii] == 0)
-        r = max(r, 2.0 * (u * ax + v * ay) if wet else 0.0, (u + c) * ax + (v + c) * ay if wet else 0.0)
+        r = max(r, 2.0 * (u * ax + v * ay) if wet else 0.0,
+                (u + c) * ax + (v + c) * ay if wet else 0.0)
     return r
 
 
