@@ -361,6 +361,11 @@ class CsphTvd:
         # midpoint state of the Eulerian stage reuses them.
         self._eta_m, self._u_m, self._v_m = self._hp, self._dxp, self._dyp
         self._theta = np.ones(padded)
+        # the corrector's kernel-gradient factors of the pairs of two rows, in
+        # one block of rows per thread numba can run
+        blocks = max(1, min(numba.config.NUMBA_NUM_THREADS, ny))
+        self._pairs = (np.zeros((blocks, padded[1])),
+                       *(np.zeros((blocks, 2, padded[1])) for _ in range(3)))
         self._fx = np.zeros((3, ny, nx + 1))
         self._fy = np.zeros((3, ny + 1, nx))
         self._row = np.zeros(ny)
@@ -577,7 +582,7 @@ class CsphTvd:
 
         stages.lagrangian_corrector(tau, *common, self._mx, self._my, self._inv_hs, g, hd, dx, dy,
                                     self._hp, self._dxp, self._dyp, self._h1, self._hu1,
-                                    self._hv1, self._dx1, self._dy1, self._row)
+                                    self._hv1, self._dx1, self._dy1, self._row, *self._pairs)
         applied_source = float(self._row.sum()) * dx * dy
         self._fill_stage_halo(self._h1, self._h0, 1.0, 1.0)
         self._fill_stage_halo(self._hu1, self._hu0, -1.0, 1.0)

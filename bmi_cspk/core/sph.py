@@ -54,11 +54,20 @@ def cubic_spline_dwds(s):
 
 
 @njit(**FAST)
-def kernel_gradient(rx, ry, inv_hs):
-    """``grad_i W(|r|)`` for ``r = r_i - r_k`` (unnormalised, see ``lattice_weights``)."""
+def kernel_gradient_factor(rx, ry, inv_hs):
+    """``f`` with ``grad_i W(|r|) = f r`` for ``r = r_i - r_k`` (0 at ``r = 0``).
+    It depends on ``|r|`` only, so a pair of particles shares it: ``r`` and
+    ``-r`` give the same ``f`` bit for bit."""
     r = math.sqrt(rx * rx + ry * ry)
     f = cubic_spline_dwds(r * inv_hs) * inv_hs / r
-    return (f * rx if r > 0.0 else 0.0), (f * ry if r > 0.0 else 0.0)
+    return f if r > 0.0 else 0.0
+
+
+@njit(**FAST)
+def kernel_gradient(rx, ry, inv_hs):
+    """``grad_i W(|r|)`` for ``r = r_i - r_k`` (unnormalised, see ``lattice_weights``)."""
+    f = kernel_gradient_factor(rx, ry, inv_hs)
+    return f * rx, f * ry
 
 
 @njit(**FAST)

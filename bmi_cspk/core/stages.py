@@ -22,7 +22,7 @@ from numba import njit, prange
 from .boundaries import PERIODIC, G
 from .fluxes import face_fluxes  # noqa: F401  (stage 2, re-exported for the solver)
 from .forces import apply_forces, inverse_depth, velocity
-from .sph import REAL, WALL, WATERFALL, classify_neighbour, kernel_gradient
+from .sph import REAL, WALL, WATERFALL, classify_neighbour, kernel_gradient_factor
 
 # Largest particle displacement, as a fraction of the cell: the time step (26)
 # keeps |displacement| <= K h / 4, this only guards against a force spike.
@@ -271,16 +271,15 @@ def _applied_source(j, tau, h0, closed, source):
 
 
 @njit(**HELPER)
-def _moving_term(h_k, b_k, closed_k, rx, ry, wx_k, wy_k, eta_i, b_i, h_half, inv_mx, inv_my,
-                 inv_hs):
+def _moving_term(h_k, b_k, closed_k, f, rx, ry, wx_k, wy_k, eta_i, b_i, h_half, inv_mx, inv_my):
     """One neighbour's term of the corrector's gradient (13) at the predicted
-    positions ``r_i - r_k = (rx, ry)``: a real neighbour gives its moving depth
-    plus its fixed bed, a waterfall the pull of the edge ``-H_i grad W0``, a
-    wall nothing (see ``sph``). Returns the (x, y) term."""
+    positions ``r_i - r_k = (rx, ry)``, whose kernel gradient is ``f (rx, ry)``
+    (``f`` of the pair, ``sph.kernel_gradient_factor``): a real neighbour gives
+    its moving depth plus its fixed bed, a waterfall the pull of the edge
+    ``-H_i grad W0``, a wall nothing (see ``sph``). Returns the (x, y) term."""
     kind = classify_neighbour(eta_i, b_i, h_k + b_k, b_k, closed_k)
-    kx, ky = kernel_gradient(rx, ry, inv_hs)
-    real_x = h_k * (kx * inv_mx) + (b_k - eta_i) * wx_k
-    real_y = h_k * (ky * inv_my) + (b_k - eta_i) * wy_k
+    real_x = h_k * ((f * rx) * inv_mx) + (b_k - eta_i) * wx_k
+    real_y = h_k * ((f * ry) * inv_my) + (b_k - eta_i) * wy_k
     fall = kind == WATERFALL
     return ((real_x if kind == REAL else (-(h_half * wx_k) if fall else 0.0)),
             (real_y if kind == REAL else (-(h_half * wy_k) if fall else 0.0)))
@@ -290,7 +289,7 @@ def _moving_term(h_k, b_k, closed_k, rx, ry, wx_k, wy_k, eta_i, b_i, h_half, inv
 def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
                          fric_kind, fric, coriolis, wsx, wsy, nu, wx, wy,
                          mx, my, inv_hs, g, h_dry, dx, dy, hp, dxp, dyp,
-                         h1, hu1, hv1, dx1, dy1, row_source):
+                         h1, hu1, hv1, dx1, dy1, row_source, pair_e, pair_n, pair_ne, pair_nw):
     """Corrector (17)-(20): the step's Lagrangian values ``<q>^{n+1}``.
 
     The SPH gradient is evaluated at the predicted positions ``r^{n+1/2}``
@@ -300,91 +299,121 @@ def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
     Eulerian reconstruction uses. ``row_source[j]`` receives the applied
     source depth (sum of ``tau sigma`` over row j). Arguments as for
     ``lagrangian_predictor``, with its outputs ``hp, dxp, dyp``.
+
+    A pair of neighbours shares its kernel gradient (up to the sign), so each
+    pair's square root and division are taken once: the rows are cut into
+    ``nb`` blocks, one per scratch row of ``pair_e`` (``(nb, nxp)``) and of
+    ``pair_n, pair_ne, pair_nw`` (``(nb, 2, nxp)``), and a block walks its rows
+    upwards, keeping the factors of the pairs with the row above
+    (``pair_n[b, jj & 1]``: north, ``pair_ne``, ``pair_nw``) for the next row,
+    to which they are its south, south-west and south-east pairs. The result
+    is bit for bit that of taking all eight gradients per cell.
     """
     nyp, nxp = h0.shape
     ny, nx = nyp - 2 * G, nxp - 2 * G
+    nb = pair_e.shape[0]
     inv_mx = 1.0 / mx
     inv_my = 1.0 / my
     ax = 1.0 / (dx * dx)
     ay = 1.0 / (dy * dy)
     max_dx = MAX_DISPLACEMENT * dx
     max_dy = MAX_DISPLACEMENT * dy
-    for j in prange(0, ny):
-        sources = 0  # cells of the row with a source or sink
-        for i in range(nx):
-            jj, ii = j + G, i + G
-            js, jn, iw, ie = jj - 1, jj + 1, ii - 1, ii + 1  # the 3x3 block
-            h = h0[jj, ii]
-            sources += 0 if source[j, i] == 0.0 else 1
-            h_new = h + tau * _sink_limited(source[j, i], h, tau)
-            h_half = hp[jj, ii]
-            b_i = bp[jj, ii]
-            eta_i = h_half + b_i
-            dxi = dxp[jj, ii]
-            dyi = dyp[jj, ii]
-            # The 3x3 block written out, so that the cell loop is innermost
-            # and vectorises (summed in the order of a loop over rows);
-            # r_i - r_k = (r0_i - r0_k) + (d_i - d_k).
-            gx = gy = 0.0
-            tx, ty = _moving_term(hp[js, iw], bp[js, iw], closed[js, iw],
-                                  dx + (dxi - dxp[js, iw]), dy + (dyi - dyp[js, iw]),
-                                  wx[0, 0], wy[0, 0], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
-            gx += tx
-            gy += ty
-            tx, ty = _moving_term(hp[js, ii], bp[js, ii], closed[js, ii],
-                                  (dxi - dxp[js, ii]), dy + (dyi - dyp[js, ii]),
-                                  wx[0, 1], wy[0, 1], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
-            gx += tx
-            gy += ty
-            tx, ty = _moving_term(hp[js, ie], bp[js, ie], closed[js, ie],
-                                  -dx + (dxi - dxp[js, ie]), dy + (dyi - dyp[js, ie]),
-                                  wx[0, 2], wy[0, 2], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
-            gx += tx
-            gy += ty
-            tx, ty = _moving_term(hp[jj, iw], bp[jj, iw], closed[jj, iw],
-                                  dx + (dxi - dxp[jj, iw]), (dyi - dyp[jj, iw]),
-                                  wx[1, 0], wy[1, 0], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
-            gx += tx
-            gy += ty
-            tx, ty = _moving_term(hp[jj, ie], bp[jj, ie], closed[jj, ie],
-                                  -dx + (dxi - dxp[jj, ie]), (dyi - dyp[jj, ie]),
-                                  wx[1, 2], wy[1, 2], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
-            gx += tx
-            gy += ty
-            tx, ty = _moving_term(hp[jn, iw], bp[jn, iw], closed[jn, iw],
-                                  dx + (dxi - dxp[jn, iw]), -dy + (dyi - dyp[jn, iw]),
-                                  wx[2, 0], wy[2, 0], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
-            gx += tx
-            gy += ty
-            tx, ty = _moving_term(hp[jn, ii], bp[jn, ii], closed[jn, ii],
-                                  (dxi - dxp[jn, ii]), -dy + (dyi - dyp[jn, ii]),
-                                  wx[2, 1], wy[2, 1], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
-            gx += tx
-            gy += ty
-            tx, ty = _moving_term(hp[jn, ie], bp[jn, ie], closed[jn, ie],
-                                  -dx + (dxi - dxp[jn, ie]), -dy + (dyi - dyp[jn, ie]),
-                                  wx[2, 2], wy[2, 2], eta_i, b_i, h_half, inv_mx, inv_my, inv_hs)
-            gx += tx
-            gy += ty
-            wet = h_half > 0.0
-            hu_ss = hu0[jj, ii] - tau * g * h_half * (gx if wet else 0.0)
-            hv_ss = hv0[jj, ii] - tau * g * h_half * (gy if wet else 0.0)
-            u_n = u0[jj, ii]
-            v_n = v0[jj, ii]
-            vx = nu * _laplacian(u_n, u0[jj, ie], u0[jj, iw], u0[jn, ii], u0[js, ii], ax, ay)
-            vy = nu * _laplacian(v_n, v0[jj, ie], v0[jj, iw], v0[jn, ii], v0[js, ii], ax, ay)
-            hu, hv, disp_x, disp_y = _finish_substep(
-                tau, tau, h_new, hu_ss, hv_ss, h, hu0[jj, ii], hv0[jj, ii], u_n, v_n, vx, vy,
-                fx[j, i], fy[j, i], fric_kind, fric[j, i], coriolis, wsx[j, i], wsy[j, i], g,
-                h_dry, max_dx, max_dy)
-            cl = closed[jj, ii] != 0
-            h1[jj, ii] = 0.0 if cl else h_new
-            hu1[jj, ii] = 0.0 if cl else hu
-            hv1[jj, ii] = 0.0 if cl else hv
-            dx1[jj, ii] = 0.0 if cl else disp_x
-            dy1[jj, ii] = 0.0 if cl else disp_y
-        # a row without sources applies exactly nothing (sigma = max(0, -h/tau) = 0)
-        row_source[j] = _applied_source(j, tau, h0, closed, source) if sources > 0 else 0.0
+    for b in prange(0, nb):
+        j0 = (b * ny) // nb
+        j1 = ((b + 1) * ny) // nb
+        # from the row below the block (its pairs with the block's first row) up
+        for jj in range(G + j0 - 1, G + j1):
+            up = jj & 1  # slot of this row's pairs with the row above
+            for ii in range(G - 1, G + nx + 1):
+                d_x = dxp[jj, ii]
+                d_y = dyp[jj, ii]
+                pair_e[b, ii] = kernel_gradient_factor(
+                    -dx + (d_x - dxp[jj, ii + 1]), (d_y - dyp[jj, ii + 1]), inv_hs)
+                pair_n[b, up, ii] = kernel_gradient_factor(
+                    (d_x - dxp[jj + 1, ii]), -dy + (d_y - dyp[jj + 1, ii]), inv_hs)
+                pair_ne[b, up, ii] = kernel_gradient_factor(
+                    -dx + (d_x - dxp[jj + 1, ii + 1]), -dy + (d_y - dyp[jj + 1, ii + 1]), inv_hs)
+                pair_nw[b, up, ii] = kernel_gradient_factor(
+                    dx + (d_x - dxp[jj + 1, ii - 1]), -dy + (d_y - dyp[jj + 1, ii - 1]), inv_hs)
+            if jj < G + j0:
+                continue
+            j = jj - G
+            down = 1 - up  # slot of the row below's pairs with this row
+            sources = 0  # cells of the row with a source or sink
+            for i in range(nx):
+                ii = i + G
+                js, jn, iw, ie = jj - 1, jj + 1, ii - 1, ii + 1  # the 3x3 block
+                h = h0[jj, ii]
+                sources += 0 if source[j, i] == 0.0 else 1
+                h_new = h + tau * _sink_limited(source[j, i], h, tau)
+                h_half = hp[jj, ii]
+                b_i = bp[jj, ii]
+                eta_i = h_half + b_i
+                dxi = dxp[jj, ii]
+                dyi = dyp[jj, ii]
+                # The 3x3 block written out, so that the cell loop is innermost
+                # and vectorises (summed in the order of a loop over rows);
+                # r_i - r_k = (r0_i - r0_k) + (d_i - d_k).
+                gx = gy = 0.0
+                tx, ty = _moving_term(hp[js, iw], bp[js, iw], closed[js, iw], pair_ne[b, down, iw],
+                                      dx + (dxi - dxp[js, iw]), dy + (dyi - dyp[js, iw]),
+                                      wx[0, 0], wy[0, 0], eta_i, b_i, h_half, inv_mx, inv_my)
+                gx += tx
+                gy += ty
+                tx, ty = _moving_term(hp[js, ii], bp[js, ii], closed[js, ii], pair_n[b, down, ii],
+                                      (dxi - dxp[js, ii]), dy + (dyi - dyp[js, ii]),
+                                      wx[0, 1], wy[0, 1], eta_i, b_i, h_half, inv_mx, inv_my)
+                gx += tx
+                gy += ty
+                tx, ty = _moving_term(hp[js, ie], bp[js, ie], closed[js, ie], pair_nw[b, down, ie],
+                                      -dx + (dxi - dxp[js, ie]), dy + (dyi - dyp[js, ie]),
+                                      wx[0, 2], wy[0, 2], eta_i, b_i, h_half, inv_mx, inv_my)
+                gx += tx
+                gy += ty
+                tx, ty = _moving_term(hp[jj, iw], bp[jj, iw], closed[jj, iw], pair_e[b, iw],
+                                      dx + (dxi - dxp[jj, iw]), (dyi - dyp[jj, iw]),
+                                      wx[1, 0], wy[1, 0], eta_i, b_i, h_half, inv_mx, inv_my)
+                gx += tx
+                gy += ty
+                tx, ty = _moving_term(hp[jj, ie], bp[jj, ie], closed[jj, ie], pair_e[b, ii],
+                                      -dx + (dxi - dxp[jj, ie]), (dyi - dyp[jj, ie]),
+                                      wx[1, 2], wy[1, 2], eta_i, b_i, h_half, inv_mx, inv_my)
+                gx += tx
+                gy += ty
+                tx, ty = _moving_term(hp[jn, iw], bp[jn, iw], closed[jn, iw], pair_nw[b, up, ii],
+                                      dx + (dxi - dxp[jn, iw]), -dy + (dyi - dyp[jn, iw]),
+                                      wx[2, 0], wy[2, 0], eta_i, b_i, h_half, inv_mx, inv_my)
+                gx += tx
+                gy += ty
+                tx, ty = _moving_term(hp[jn, ii], bp[jn, ii], closed[jn, ii], pair_n[b, up, ii],
+                                      (dxi - dxp[jn, ii]), -dy + (dyi - dyp[jn, ii]),
+                                      wx[2, 1], wy[2, 1], eta_i, b_i, h_half, inv_mx, inv_my)
+                gx += tx
+                gy += ty
+                tx, ty = _moving_term(hp[jn, ie], bp[jn, ie], closed[jn, ie], pair_ne[b, up, ii],
+                                      -dx + (dxi - dxp[jn, ie]), -dy + (dyi - dyp[jn, ie]),
+                                      wx[2, 2], wy[2, 2], eta_i, b_i, h_half, inv_mx, inv_my)
+                gx += tx
+                gy += ty
+                wet = h_half > 0.0
+                hu_ss = hu0[jj, ii] - tau * g * h_half * (gx if wet else 0.0)
+                hv_ss = hv0[jj, ii] - tau * g * h_half * (gy if wet else 0.0)
+                u_n = u0[jj, ii]
+                v_n = v0[jj, ii]
+                vx = nu * _laplacian(u_n, u0[jj, ie], u0[jj, iw], u0[jn, ii], u0[js, ii], ax, ay)
+                vy = nu * _laplacian(v_n, v0[jj, ie], v0[jj, iw], v0[jn, ii], v0[js, ii], ax, ay)
+                hu, hv, disp_x, disp_y = _finish_substep(
+                    tau, tau, h_new, hu_ss, hv_ss, h, hu0[jj, ii], hv0[jj, ii], u_n, v_n, vx, vy,
+                    fx[j, i], fy[j, i], fric_kind, fric[j, i], coriolis, wsx[j, i], wsy[j, i], g,
+                    h_dry, max_dx, max_dy)
+                cl = closed[jj, ii] != 0
+                h1[jj, ii] = 0.0 if cl else h_new
+                hu1[jj, ii] = 0.0 if cl else hu
+                hv1[jj, ii] = 0.0 if cl else hv
+                dx1[jj, ii] = 0.0 if cl else disp_x
+                dy1[jj, ii] = 0.0 if cl else disp_y
+            # a row without sources applies exactly nothing (sigma = max(0, -h/tau) = 0)
+            row_source[j] = _applied_source(j, tau, h0, closed, source) if sources > 0 else 0.0
 
 
 @njit(**KERNEL)
