@@ -364,8 +364,9 @@ class CsphTvd:
         # the corrector's kernel-gradient factors of the pairs of two rows, in
         # one block of rows per thread numba can run
         blocks = max(1, min(numba.config.NUMBA_NUM_THREADS, ny))
-        self._pairs = (np.zeros((blocks, padded[1])),
-                       *(np.zeros((blocks, 2, padded[1])) for _ in range(3)))
+        self._pair_e = np.zeros((blocks, padded[1]))
+        self._pair_n, self._pair_ne, self._pair_nw = (np.zeros((blocks, 2, padded[1]))
+                                                      for _ in range(3))
         self._fx = np.zeros((3, ny, nx + 1))
         self._fy = np.zeros((3, ny + 1, nx))
         self._row = np.zeros(ny)
@@ -582,7 +583,8 @@ class CsphTvd:
 
         stages.lagrangian_corrector(tau, *common, self._mx, self._my, self._inv_hs, g, hd, dx, dy,
                                     self._hp, self._dxp, self._dyp, self._h1, self._hu1,
-                                    self._hv1, self._dx1, self._dy1, self._row, *self._pairs)
+                                    self._hv1, self._dx1, self._dy1, self._row, self._pair_e,
+                                    self._pair_n, self._pair_ne, self._pair_nw)
         applied_source = float(self._row.sum()) * dx * dy
         self._fill_stage_halo(self._h1, self._h0, 1.0, 1.0)
         self._fill_stage_halo(self._hu1, self._hu0, -1.0, 1.0)
