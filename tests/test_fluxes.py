@@ -35,12 +35,21 @@ def _tiles(ny, nx, seed=3):
 
 @functools.cache
 def _scalar_face(limiter, riemann):
-    """``fluxes._face`` for one face, with the codes as compile-time constants."""
+    """One face from its four cells q, l, r, p: the slopes of l (between q and
+    r) and of r (between l and p), then ``fluxes._face``, the codes as
+    compile-time constants."""
     @njit
     def face(c, h, g):
-        return fluxes._face(c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10],
-                            c[11], c[12], c[13], c[14], c[15], c[16], c[17], c[18], c[19], c[20],
-                            c[21], c[22], c[23], h, limiter, riemann, g)
+        inv_ql = fluxes._inverse_distance(c[5], c[11], h)
+        inv_lr = fluxes._inverse_distance(c[11], c[17], h)
+        inv_rp = fluxes._inverse_distance(c[17], c[23], h)
+        s_l = fluxes._slopes(c[6], c[7], c[8], c[9], c[16], c[12], c[13], c[14], c[15], inv_lr,
+                             c[4], c[0], c[1], c[2], c[3], inv_ql, 1.0 / h, limiter)
+        s_r = fluxes._slopes(c[12], c[13], c[14], c[15], c[22], c[18], c[19], c[20], c[21], inv_rp,
+                             c[10], c[6], c[7], c[8], c[9], inv_lr, 1.0 / h, limiter)
+        return fluxes._face(c[6], c[7], c[8], c[9], c[10], c[11], s_l[0], s_l[1], s_l[2], s_l[3],
+                            c[12], c[13], c[14], c[15], c[16], c[17], s_r[0], s_r[1], s_r[2],
+                            s_r[3], h, riemann, g)
     return face
 
 
@@ -67,7 +76,8 @@ def test_fluxes_match_a_face_by_face_evaluation(limiter, riemann):
     eta, u, v, bed, closed, dx1, dy1 = _tiles(ny, nx)
     for axis, disp, shape in ((0, dx1, (3, ny, nx + 1)), (1, dy1, (3, ny + 1, nx))):
         flux = np.full(shape, np.nan)
-        fluxes.face_fluxes(axis, eta, u, v, bed, closed, disp, H, limiter, riemann, GRAVITY, flux)
+        fluxes.face_fluxes(axis, eta, u, v, bed, closed, disp, H, limiter, riemann, GRAVITY, flux,
+                           fluxes.flux_scratch(eta.shape, 2))
         np.testing.assert_array_equal(
             flux, _reference_fluxes(axis, eta, u, v, bed, closed, disp, limiter, riemann))
 
@@ -77,13 +87,40 @@ def test_y_faces_are_the_x_faces_of_the_transposed_state(limiter, riemann):
     ny, nx = 9, 13
     eta, u, v, bed, closed, dx1, _ = _tiles(ny, nx, seed=11)
     fx = np.empty((3, ny, nx + 1))
-    fluxes.face_fluxes(0, eta, u, v, bed, closed, dx1, H, limiter, riemann, GRAVITY, fx)
+    fluxes.face_fluxes(0, eta, u, v, bed, closed, dx1, H, limiter, riemann, GRAVITY, fx,
+                       fluxes.flux_scratch(eta.shape, 3))
     t = [np.ascontiguousarray(a.T) for a in (eta, v, u, bed, closed, dx1)]
     fy = np.empty((3, nx + 1, ny))
-    fluxes.face_fluxes(1, *t[:5], t[5], H, limiter, riemann, GRAVITY, fy)
+    fluxes.face_fluxes(1, *t[:5], t[5], H, limiter, riemann, GRAVITY, fy,
+                       fluxes.flux_scratch(t[0].shape, 3))
     # transposed, x momentum is the y momentum and back
     np.testing.assert_array_equal(fy[[0, 2, 1]].transpose(0, 2, 1), fx)
     assert np.isfinite(fx).all() and np.abs(fx[0]).max() > 0.0
+
+
+@pytest.mark.parametrize("axis", [0, 1])
+def test_fluxes_do_not_depend_on_the_number_of_blocks(axis):
+    # one block, several (the slopes of a block's first row taken again), more
+    # blocks than face rows (empty blocks): the same fluxes, bit for bit
+    ny, nx = 5, 7
+    eta, u, v, bed, closed, dx1, dy1 = _tiles(ny, nx, seed=5)
+    disp, shape = (dx1, (3, ny, nx + 1)) if axis == 0 else (dy1, (3, ny + 1, nx))
+    out = []
+    for blocks in (1, 2, 3, shape[1] + 4):
+        flux = np.full(shape, np.nan)
+        fluxes.face_fluxes(axis, eta, u, v, bed, closed, disp, H, 0, 0, GRAVITY, flux,
+                           fluxes.flux_scratch(eta.shape, blocks))
+        out.append(flux)
+    for flux in out[1:]:
+        np.testing.assert_array_equal(flux, out[0])
+    assert np.isfinite(out[0]).all()
+
+
+def test_scratch_of_another_tile_width_is_refused():
+    eta, u, v, bed, closed, dx1, _ = _tiles(5, 7)
+    with pytest.raises(ValueError, match="scratch"):
+        fluxes.face_fluxes(0, eta, u, v, bed, closed, dx1, H, 0, 0, GRAVITY,
+                           np.empty((3, 5, 8)), fluxes.flux_scratch(eta.T.shape, 2))
 
 
 def test_limiter_and_solver_codes_are_compile_time_constants_in_compiled_code():

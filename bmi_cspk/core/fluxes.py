@@ -6,14 +6,20 @@ the hydrostatic reconstruction of the face depths and a Riemann solver
 (``riemann``) with a slope limiter (``limiters``). Works on padded tiles
 (``boundaries.G`` ghost cells) as every stage kernel does.
 
-The face loop is compiled once per (limiter, Riemann solver) pair, with only
+The kernel is compiled once per (limiter, Riemann solver) pair, with only
 that limiter and solver in it and every helper inlined, so that LLVM
-vectorises it (AVX2/AVX-512: 55 -> 10 ns per cell and direction on one core
-at 512^2, bitwise the same fluxes as the scalar loop).
+vectorises its loops (AVX2/AVX-512: 55 -> 10 ns per cell and direction on one
+core at 512^2, bitwise the same fluxes as the scalar loop). The slopes of a
+cell are the same for both its faces and a pair of neighbours shares its
+distance, so each is taken once per direction, not once per face: 8 -> 6.5 ns
+on one core at 512^2, the same fluxes bit for bit. At 1024^2 on two cores
+both take about 4.7 ns, memory-bound: a loop that only streams the same
+arrays takes 3.5 ns there.
 """
 
 import functools
 
+import numpy as np
 from numba import njit, prange
 
 from .boundaries import G
@@ -31,40 +37,60 @@ INLINED = dict(error_model="numpy", forceinline=True)
 
 
 @njit(**INLINED)
-def _neighbour(eta_c, un_c, ut_c, b_c, d_c, closed_k, eta_k, un_k, ut_k, b_k, d_k, sgn, h):
-    """A neighbour as the reconstruction sees it: itself, or the virtual
-    particle of the paper's rule (walls and waterfalls reflect the cell's own
-    velocity and sit at the fixed spacing). ``sgn`` is +1 for the neighbour
-    ahead, -1 behind. Returns ``(eta, u_n, u_t, 1 / distance, is_real)``."""
-    kind = classify_neighbour(eta_c, b_c, eta_k, b_k, closed_k)
-    real = kind == REAL
-    eta = eta_k if real else (b_c if kind == WATERFALL else eta_c)
-    inv_dist = 1.0 / (h + sgn * (d_k - d_c)) if real else 1.0 / h
-    return eta, (un_k if real else un_c), (ut_k if real else ut_c), inv_dist, real
+def _inverse_distance(d_c, d_k, h):
+    """``1 / distance`` from the displaced particle of cell c to that of its
+    neighbour k ahead (``d`` the displacements along the axis). Seen from k,
+    with c behind it, the distance is ``h - (d_c - d_k)``, the same number bit
+    for bit (a difference only changes sign when its operands swap), so that a
+    pair of neighbours shares one division."""
+    return 1.0 / (h + (d_k - d_c))
 
 
 @njit(**INLINED)
-def _reconstruct(sgn, eta_c, un_c, ut_c, b_c, d_c, closed_p, eta_p, un_p, ut_p, b_p, d_p,
-                 closed_q, eta_q, un_q, ut_q, b_q, d_q, h, limiter):
-    """Values (23)-(24) of cell c on one face normal to the axis (``sgn`` +1:
-    the face towards neighbour p, -1: towards q), reconstructed about its
-    displaced particle centre ``x0 + d_c``. Returns ``(eta, u_n, u_t, b)``.
+def _neighbour(eta_c, un_c, ut_c, b_c, closed_k, eta_k, un_k, ut_k, b_k, inv_k, inv_h):
+    """A neighbour as the reconstruction sees it: itself, or the virtual
+    particle of the paper's rule (walls and waterfalls reflect the cell's own
+    velocity and sit at the fixed spacing ``h = 1 / inv_h``, not at the
+    distance ``1 / inv_k`` of the moving particles). Returns ``(eta, u_n, u_t,
+    1 / distance, is_real)``."""
+    kind = classify_neighbour(eta_c, b_c, eta_k, b_k, closed_k)
+    real = kind == REAL
+    eta = eta_k if real else (b_c if kind == WATERFALL else eta_c)
+    return eta, (un_k if real else un_c), (ut_k if real else ut_c), (inv_k if real else inv_h), real
+
+
+@njit(**INLINED)
+def _slopes(eta_c, un_c, ut_c, b_c, closed_p, eta_p, un_p, ut_p, b_p, inv_p,
+            closed_q, eta_q, un_q, ut_q, b_q, inv_q, inv_h, limiter):
+    """The limited slopes (23)-(24) of cell c along the axis (p the neighbour
+    ahead, q behind, ``inv_p, inv_q`` their ``_inverse_distance``) and half
+    its bed's minmod step: ``(s_eta, s_un, s_ut, half_db)``. They are the same
+    for both faces of the cell.
 
     The bed does not move with the particles: its minmod slope is taken over
-    the fixed centres and its face value at the fixed face, and only between
-    real neighbours. On a smooth slope both sides of a face then see the same
-    bed, so the hydrostatic reconstruction costs no O(h) depth there
-    (cell-constant beds make it first order); at a step, a wall or a waterfall
-    the bed stays the cell's, as the Lagrangian stage's virtual particles see it.
+    the fixed centres and only between real neighbours. On a smooth slope both
+    sides of a face then see the same bed, so the hydrostatic reconstruction
+    costs no O(h) depth there (cell-constant beds make it first order); at a
+    step, a wall or a waterfall the bed stays the cell's, as the Lagrangian
+    stage's virtual particles see it.
     """
-    e_p, u_p, t_p, inv_p, real_p = _neighbour(eta_c, un_c, ut_c, b_c, d_c, closed_p, eta_p,
-                                              un_p, ut_p, b_p, d_p, 1.0, h)
-    e_q, u_q, t_q, inv_q, real_q = _neighbour(eta_c, un_c, ut_c, b_c, d_c, closed_q, eta_q,
-                                              un_q, ut_q, b_q, d_q, -1.0, h)
+    e_p, u_p, t_p, inv_p, real_p = _neighbour(eta_c, un_c, ut_c, b_c, closed_p, eta_p, un_p,
+                                              ut_p, b_p, inv_p, inv_h)
+    e_q, u_q, t_q, inv_q, real_q = _neighbour(eta_c, un_c, ut_c, b_c, closed_q, eta_q, un_q,
+                                              ut_q, b_q, inv_q, inv_h)
     s_eta = limited_slope((e_p - eta_c) * inv_p, (eta_c - e_q) * inv_q, limiter)
     s_un = limited_slope((u_p - un_c) * inv_p, (un_c - u_q) * inv_q, limiter)
     s_ut = limited_slope((t_p - ut_c) * inv_p, (ut_c - t_q) * inv_q, limiter)
     half_db = 0.5 * minmod(b_p - b_c, b_c - b_q) if (real_p and real_q) else 0.0
+    return s_eta, s_un, s_ut, half_db
+
+
+@njit(**INLINED)
+def _face_values(sgn, eta_c, un_c, ut_c, b_c, d_c, s_eta, s_un, s_ut, half_db, h):
+    """Values (23)-(24) of cell c on one face normal to the axis (``sgn`` +1:
+    the face ahead, -1: behind), reconstructed about its displaced particle
+    centre ``x0 + d_c`` with the slopes of ``_slopes``; the bed at the fixed
+    face. Returns ``(eta, u_n, u_t, b)``."""
     # face minus displaced centre, 0.5 (h - d_c) ahead and -0.5 (h + d_c) behind, bit for bit
     arm = sgn * 0.5 * (h - sgn * d_c)
     b_face = b_c + sgn * half_db
@@ -72,62 +98,50 @@ def _reconstruct(sgn, eta_c, un_c, ut_c, b_c, d_c, closed_p, eta_p, un_p, ut_p, 
 
 
 @njit(**INLINED)
-def _face(e_q, n_q, t_q, b_q, c_q, d_q, e_l, n_l, t_l, b_l, c_l, d_l,
-          e_r, n_r, t_r, b_r, c_r, d_r, e_p, n_p, t_p, b_p, c_p, d_p, h, limiter, riemann, g):
-    """Flux through the face between cells l and r (q behind l, p ahead of r):
+def _face(e_l, n_l, t_l, b_l, c_l, d_l, se_l, sn_l, st_l, hb_l,
+          e_r, n_r, t_r, b_r, c_r, d_r, se_r, sn_r, st_r, hb_r, h, riemann, g):
+    """Flux through the face between cells l and r, given their slopes:
     MUSCL values of both, hydrostatic reconstruction against the higher of
     the two face beds, the Riemann solver. Returns ``(f_h, f_un, f_ut)``."""
-    eta_l, un_l, ut_l, bf_l = _reconstruct(1.0, e_l, n_l, t_l, b_l, d_l, c_r, e_r, n_r, t_r,
-                                           b_r, d_r, c_q, e_q, n_q, t_q, b_q, d_q, h, limiter)
-    eta_r, un_r, ut_r, bf_r = _reconstruct(-1.0, e_r, n_r, t_r, b_r, d_r, c_p, e_p, n_p, t_p,
-                                           b_p, d_p, c_l, e_l, n_l, t_l, b_l, d_l, h, limiter)
+    eta_l, un_l, ut_l, bf_l = _face_values(1.0, e_l, n_l, t_l, b_l, d_l, se_l, sn_l, st_l, hb_l, h)
+    eta_r, un_r, ut_r, bf_r = _face_values(-1.0, e_r, n_r, t_r, b_r, d_r, se_r, sn_r, st_r, hb_r,
+                                           h)
     b_face = max(bf_l, bf_r)
     f_h, f_un, f_ut = riemann_flux(riemann, max(0.0, eta_l - b_face), un_l, ut_l,
                                    max(0.0, eta_r - b_face), un_r, ut_r, g)
-    shut = c_l or c_r  # a face touching a closed cell carries nothing
+    shut = (c_l != 0) | (c_r != 0)  # a face touching a closed cell carries nothing
     return (0.0 if shut else f_h), (0.0 if shut else f_un), (0.0 if shut else f_ut)
 
 
-@njit(inline="always")  # cheaper to copy in than to compile on its own
-def _tile_rows(eta_m, un_m, ut_m, bp, closed, disp, j, i):
-    """Views of row ``j`` of the six tiles, from column ``i`` on."""
-    return eta_m[j, i:], un_m[j, i:], ut_m[j, i:], bp[j, i:], closed[j, i:], disp[j, i:]
+def flux_scratch(padded, blocks):
+    """Scratch rows of ``face_fluxes`` for tiles of shape ``padded`` cut into
+    ``blocks`` blocks of face rows: ``(inv_d, s_eta, s_un, s_ut, half_db)``,
+    each ``(blocks, 2, padded[1])``. Any ``blocks >= 1`` gives the same
+    fluxes; one per thread numba can run spreads them over the threads. For y
+    faces of transposed tiles pass the transposed shape."""
+    return tuple(np.zeros((blocks, 2, padded[1])) for _ in range(5))
 
 
-@njit(error_model="numpy")
-def _row_fluxes(axis, a, eta_m, u_m, v_m, bp, closed, disp, h, limiter, riemann, g, flux):
-    """Fluxes through the faces of row ``a`` of ``flux`` (see ``face_fluxes``).
-
-    Both directions loop along a row of faces over contiguous memory: four
-    rows of cells (q, l, r, p) for y faces, one row read at four offsets for
-    x faces. Compiled for the literal codes ``limiter`` and ``riemann``.
-    """
-    dj, di = axis, 1 - axis  # from a cell to its neighbour across the face
-    un_m, ut_m = (u_m, v_m) if axis == 0 else (v_m, u_m)
-    j, i = G + a, G  # cell r of the first face; l and q behind it, p ahead
-    e_q, n_q, t_q, b_q, c_q, d_q = _tile_rows(eta_m, un_m, ut_m, bp, closed, disp,
-                                              j - 2 * dj, i - 2 * di)
-    e_l, n_l, t_l, b_l, c_l, d_l = _tile_rows(eta_m, un_m, ut_m, bp, closed, disp, j - dj, i - di)
-    e_r, n_r, t_r, b_r, c_r, d_r = _tile_rows(eta_m, un_m, ut_m, bp, closed, disp, j, i)
-    e_p, n_p, t_p, b_p, c_p, d_p = _tile_rows(eta_m, un_m, ut_m, bp, closed, disp, j + dj, i + di)
-    f_h, f_un, f_ut = flux[0, a], flux[1 + axis, a], flux[2 - axis, a]
-    for f in range(flux.shape[2]):
-        f_h[f], f_un[f], f_ut[f] = _face(
-            e_q[f], n_q[f], t_q[f], b_q[f], c_q[f], d_q[f], e_l[f], n_l[f], t_l[f], b_l[f], c_l[f],
-            d_l[f], e_r[f], n_r[f], t_r[f], b_r[f], c_r[f], d_r[f], e_p[f], n_p[f], t_p[f], b_p[f],
-            c_p[f], d_p[f], h, limiter, riemann, g)
-
-
-def face_fluxes(axis, eta_m, u_m, v_m, bp, closed, disp, h, limiter, riemann, g, flux):
+def face_fluxes(axis, eta_m, u_m, v_m, bp, closed, disp, h, limiter, riemann, g, flux, scratch):
     """Advective fluxes through the faces normal to ``axis`` (0: x, 1: y),
     with the limiter and the Riemann solver of codes ``limiter`` and
     ``riemann`` (``limiters.LIMITERS``, ``riemann.RIEMANN_SOLVERS``).
 
     ``flux`` is ``(3, ny, nx + 1)`` for x faces and ``(3, ny + 1, nx)`` for y
     faces; components are (mass, x momentum, y momentum) per unit width, face
-    0 being the west (south) boundary.
+    0 being the west (south) boundary. ``scratch`` is ``flux_scratch``'s for
+    the tiles' shape.
     """
-    _face_flux_kernel(limiter, riemann)(axis, eta_m, u_m, v_m, bp, closed, disp, h, g, flux)
+    if any(s.shape[1:] != (2, eta_m.shape[1]) for s in scratch):
+        raise ValueError(f"face_fluxes: scratch rows of {eta_m.shape[1]} columns expected, got "
+                         f"{[s.shape for s in scratch]}")
+    # The normal and tangential velocity and the flux components picked here,
+    # the mask read as bytes: the kernel then holds no two names of one array
+    # and no bool loads, so that numba marks its arrays noalias and LLVM
+    # vectorises the loops without run-time overlap checks.
+    un_m, ut_m = (u_m, v_m) if axis == 0 else (v_m, u_m)
+    _face_flux_kernel(limiter, riemann)(axis, eta_m, un_m, ut_m, bp, closed.view(np.uint8), disp,
+                                        h, g, flux[0], flux[1 + axis], flux[2 - axis], *scratch)
 
 
 @functools.cache
@@ -135,18 +149,76 @@ def _face_flux_kernel(limiter, riemann):
     """The parallel face loop compiled for one limiter and one Riemann solver.
 
     The codes are constants of the closure, which numba types as literals:
-    ``_row_fluxes`` and its helpers are compiled for them, so that
-    ``limited_slope`` and ``riemann_flux`` resolve to the chosen functions
-    while typing and nothing else is compiled. (Closing over the jitted
-    functions themselves would defeat the on-disk cache: numba keys a
-    closure's cache entry on its pickled cells, and a jitted function pickles
-    with an id new in every process.)
+    the helpers are compiled for them, so that ``limited_slope`` and
+    ``riemann_flux`` resolve to the chosen functions while typing and nothing
+    else is compiled. (Closing over the jitted functions themselves would
+    defeat the on-disk cache: numba keys a closure's cache entry on its
+    pickled cells, and a jitted function pickles with an id new in every
+    process.)
+
+    Each cell's slopes and each pair of neighbours' inverse distance are taken
+    once: the face rows are cut into one block per scratch block, and a block
+    walks its tile rows upwards, putting those of row ``jj`` into scratch slot
+    ``jj & 1``. An x face row finds both its cells there; a y face row finds
+    its cells r there and its cells l (and a row of slopes the inverse
+    distances behind it) in the other slot, left by the row below. A block's
+    first rows take them once more. Every loop runs along a row over
+    contiguous memory.
     """
-    @njit(parallel=True, cache=True)
-    def kernel(axis, eta_m, u_m, v_m, bp, closed, disp, h, g, flux):
-        # prange(0, n), not prange(n): keeps the row index signed as typed, so
-        # that _row_fluxes is compiled once, not again for an unsigned index
-        for a in prange(0, flux.shape[1]):
-            _row_fluxes(axis, a, eta_m, u_m, v_m, bp, closed, disp, h, limiter, riemann, g, flux)
+    @njit(parallel=True, cache=True, error_model="numpy")
+    def kernel(axis, eta_m, un_m, ut_m, bp, closed, disp, h, g, f_h, f_un, f_ut,
+               inv_d, s_eta, s_un, s_ut, half_db):
+        n, m = f_h.shape
+        nb = s_eta.shape[0]
+        inv_h = 1.0 / h
+        # prange(0, n), not prange(n): keeps the index signed as typed
+        for b in prange(0, nb):
+            j0 = (b * n) // nb
+            j1 = ((b + 1) * n) // nb
+            # From a cell to its neighbour ahead, across a face: set in the
+            # block, not outside the prange, where it would be an opaque
+            # argument of numba's gufunc.
+            dj = 0 if axis == 0 else 1
+            di = 1 - dj
+            # The cells adjacent to a face of a row are columns G - 1 .. G + nx
+            # (x faces) or G .. G + nx - 1 (y faces): column k + i_c, with its
+            # neighbours ahead at k + G and behind at k + i_q. Indices written
+            # as a count from 0 plus an offset set outside the loop: LLVM then
+            # sees they are never negative, drops numba's wraparound of
+            # negative indices and loads contiguous vectors (gathers
+            # otherwise).
+            i_q, i_c = G - 2 * di, G - di
+            count = m + di
+            # (an empty block, j1 == j0 < n, only fills its own scratch)
+            for jj in range(G + j0 - 2 * dj, G + j1):
+                slot = jj & 1
+                behind = (jj - dj) & 1
+                jp, jq = jj + dj, jj - dj
+                # one column further left as well for x faces: the first cell's
+                # neighbour behind
+                for k in range(count + di):
+                    inv_d[b, slot, k + i_q] = _inverse_distance(disp[jj, k + i_q],
+                                                                disp[jp, k + i_c], h)
+                if jj >= G + j0 - dj:
+                    for k in range(count):
+                        c, p, q = k + i_c, k + G, k + i_q
+                        s_eta[b, slot, c], s_un[b, slot, c], s_ut[b, slot, c], \
+                            half_db[b, slot, c] = _slopes(
+                                eta_m[jj, c], un_m[jj, c], ut_m[jj, c], bp[jj, c],
+                                closed[jp, p], eta_m[jp, p], un_m[jp, p], ut_m[jp, p], bp[jp, p],
+                                inv_d[b, slot, c],
+                                closed[jq, q], eta_m[jq, q], un_m[jq, q], ut_m[jq, q], bp[jq, q],
+                                inv_d[b, behind, q], inv_h, limiter)
+                if jj >= G + j0:
+                    a = jj - G
+                    for f in range(m):
+                        r, l = f + G, f + i_c  # the face's cells: r, l behind it
+                        f_h[a, f], f_un[a, f], f_ut[a, f] = _face(
+                            eta_m[jq, l], un_m[jq, l], ut_m[jq, l], bp[jq, l], closed[jq, l],
+                            disp[jq, l], s_eta[b, behind, l], s_un[b, behind, l],
+                            s_ut[b, behind, l], half_db[b, behind, l],
+                            eta_m[jj, r], un_m[jj, r], ut_m[jj, r], bp[jj, r], closed[jj, r],
+                            disp[jj, r], s_eta[b, slot, r], s_un[b, slot, r], s_ut[b, slot, r],
+                            half_db[b, slot, r], h, riemann, g)
 
     return kernel

@@ -42,6 +42,7 @@ from .boundaries import (
     fill_ghosts,
     hold_inflow_ghosts,
 )
+from .fluxes import flux_scratch
 from .forces import FRICTION_CHEZY, FRICTION_MANNING, FRICTION_NONE, wind_stress
 from .limiters import LIMITERS
 from .riemann import RIEMANN_SOLVERS
@@ -367,6 +368,10 @@ class CsphTvd:
         self._pair_e = np.zeros((blocks, padded[1]))
         self._pair_n, self._pair_ne, self._pair_nw = (np.zeros((blocks, 2, padded[1]))
                                                       for _ in range(3))
+        # the face fluxes' slopes and inverse distances of two rows of cells, in as many
+        # blocks of face rows (named arrays, so that the benchmark's memory count sees them)
+        (self._flux_inv_d, self._flux_s_eta, self._flux_s_un, self._flux_s_ut,
+         self._flux_half_db) = flux_scratch(padded, blocks)
         self._fx = np.zeros((3, ny, nx + 1))
         self._fy = np.zeros((3, ny + 1, nx))
         self._row = np.zeros(ny)
@@ -595,9 +600,11 @@ class CsphTvd:
 
         stages.midpoint_state(self._h0, self._hu0, self._hv0, self._h1, self._hu1, self._hv1,
                               self._bp, hd, self._eta_m, self._u_m, self._v_m)
+        scratch = (self._flux_inv_d, self._flux_s_eta, self._flux_s_un, self._flux_s_ut,
+                   self._flux_half_db)
         for axis, disp, h, flux in ((0, self._dx1, dx, self._fx), (1, self._dy1, dy, self._fy)):
             stages.face_fluxes(axis, self._eta_m, self._u_m, self._v_m, self._bp, self._closed_p,
-                               disp, h, self._limiter_code, self._riemann_code, g, flux)
+                               disp, h, self._limiter_code, self._riemann_code, g, flux, scratch)
 
         stages.positivity_factors(tau, dx, dy, self._h1, self._closed_u8, self._fx, self._fy,
                                   self._theta)
