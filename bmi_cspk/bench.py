@@ -15,7 +15,10 @@ stages, friction on). For each ``N`` the benchmark reports
 * Landlab's ``OverlandFlow(steep_slopes=True)`` on the same problem in the
   same process, over the same simulated time: its rate (core nodes times
   steps over wall time), the ratio of the two rates and of the two
-  times-to-solution.
+  times-to-solution. The two models take turns in five timed blocks over
+  the same simulated spans, so each block's ratio compares runs made back
+  to back; the bars use the medians of the block rates and of those paired
+  ratios, which a host changing speed mid-run moves far less than totals.
 
 Once per run it also measures the JIT compile time (cold, in a subprocess
 with an empty ``NUMBA_CACHE_DIR``; cached, in a second subprocess reusing
@@ -54,6 +57,7 @@ DEFAULT_SIZES = (256, 512, 1024, 2048)
 QUICK_SIZES = (16, 32)
 MIN_SIZE = 8  # the dam radius N/8 must cover at least one cell
 CELL_UPDATES_PER_SIZE = 2**24
+TIMED_BLOCKS = 5  # per size; the core and OverlandFlow take turns block by block
 PROFILE_CELL_UPDATES = 2**23
 REFERENCE_BYTES = 2**26  # the copy of the bandwidth yardstick, 64 MiB
 QUICK_CELL_UPDATES = 2**10
@@ -221,23 +225,68 @@ def _peak_rss_increase(record):
 
 
 # ----------------------------------------------------------------- timing
-def run_cspk(n, steps=None, sim_time=None):
-    """Time the core at size ``n`` over ``steps`` steps or ``sim_time`` seconds.
+def _block_plan(steps, blocks):
+    """Steps of each timed block: ``steps`` cut into ``min(blocks, steps)`` near-equal parts."""
+    parts = min(blocks, steps)
+    return [steps // parts + (1 if i < steps % parts else 0) for i in range(parts)]
 
-    One untimed warm-up step comes first (the kernels must already be
-    compiled: see ``run_benchmark``). Construction and warm-up run under
-    ``tracemalloc`` (numpy reports its buffers to it), the timed steps
-    without. Returns a dict: steps, sim_time (the simulated span of the timed
-    steps), wall_s, cpu_s (process CPU time, all threads), rate_mcups
-    (``n^2 steps / wall``, millions), the working and state arrays and the
-    memory figures (totals and per cell).
+
+def _timed(function, *args):
+    """``(result, wall seconds, process CPU seconds)`` of one call."""
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    out = function(*args)
+    return out, time.perf_counter() - wall0, time.process_time() - cpu0
+
+
+def _advance_overland(flow, span):
+    """Run ``OverlandFlow`` over ``span`` simulated seconds with its own stable
+    ``calc_time_step()`` (the last step shortened to land on it); returns the steps."""
+    elapsed, steps = 0.0, 0
+    # A relative slack, or round-off in the sum of dt leaves a sliver step.
+    while span - elapsed > 1e-9 * span:
+        dt = min(flow.calc_time_step(), span - elapsed)
+        flow.run_one_step(dt)
+        elapsed += dt
+        steps += 1
+    return steps
+
+
+def _rates(record, cells, walls, cpus, steps):
+    record.update(wall_s=sum(walls), cpu_s=sum(cpus), steps=sum(steps),
+                  rate_mcups=cells * sum(steps) / sum(walls) / 1e6,
+                  cpu_rate_mcups=cells * sum(steps) / sum(cpus) / 1e6,
+                  block_rates_mcups=[cells * k / w / 1e6 for k, w in zip(steps, walls)])
+    record["rate_median_mcups"] = float(np.median(record["block_rates_mcups"]))
+
+
+def run_size(n, steps=None, sim_time=None, overland=True, blocks=TIMED_BLOCKS):
+    """Time the core at size ``n`` over ``steps`` steps or ``sim_time``
+    seconds and, with ``overland``, Landlab's ``OverlandFlow`` over the same
+    simulated time, the two taking turns in ``blocks`` timed blocks.
+
+    The core's timed steps are cut into blocks; after each, ``OverlandFlow``
+    runs over the simulated span that block covered. Both models are timed
+    back to back in every block, so a change in the machine's speed during
+    the run (this benchmark's host swings by 2x within minutes) hits both
+    alike: ``paired_rate_ratios`` are the two block rates' ratios and
+    ``rate_ratio_median`` their median.
+
+    One untimed warm-up step comes first for each model (the kernels must
+    already be compiled: see ``run_benchmark``). The core's construction and
+    warm-up run under ``tracemalloc`` (numpy reports its buffers to it); its
+    peak-RSS increase covers construction, warm-up and its first timed block,
+    before ``OverlandFlow`` is built. Returns the size's row: ``cspk`` and
+    ``overland`` dicts with steps, sim_time (the simulated span of the timed
+    steps), wall_s, cpu_s (process CPU time, all threads), rate_mcups (``n^2
+    steps / wall``, millions), the block rates and their median, and for the
+    core the working and state arrays and the memory figures; the ratios.
     """
     if (steps is None) == (sim_time is None):
-        raise ValueError("run_cspk: give exactly one of steps and sim_time")
+        raise ValueError("run_size: give exactly one of steps and sim_time")
     cells = n * n
     args, kwargs = dam_break_inputs(n)
-    record = {"n": n, "cells": cells}
-    with _peak_rss_increase(record):
+    c = {"n": n, "cells": cells}
+    with _peak_rss_increase(c):
         tracemalloc.start()
         try:
             solver = CsphTvd(*args, **kwargs)
@@ -246,55 +295,67 @@ def run_cspk(n, steps=None, sim_time=None):
         finally:
             tracemalloc.stop()
         t_start = solver.time
-        record["loadavg_1min"] = os.getloadavg()[0]
-        cpu0, wall0 = time.process_time(), time.perf_counter()
+        c["loadavg_1min"] = os.getloadavg()[0]
         if sim_time is None:
-            for _ in range(steps):
-                solver.step()
+            plan = _block_plan(steps, blocks)
         else:
-            steps = solver.run_until(t_start + sim_time)
-        wall = time.perf_counter() - wall0
-        cpu = time.process_time() - cpu0
+            plan = [t_start + sim_time * (i + 1) / blocks for i in range(blocks)]
+
+        def advance(i):
+            if sim_time is not None:
+                return solver.run_until(plan[i])
+            for _ in range(plan[i]):
+                solver.step()
+            return plan[i]
+
+        walls, cpus, done, spans = [], [], [], []
+
+        def cspk_block(i):
+            t0 = solver.time
+            k, wall, cpu = _timed(advance, i)
+            walls.append(wall)
+            cpus.append(cpu)
+            done.append(k)
+            spans.append(solver.time - t0)
+
+        cspk_block(0)
+    row = {"n": n, "cspk": c}
+    if overland:
+        flow = make_overland(n)
+        flow.run_one_step(flow.calc_time_step())
+        o = {"n": n, "cells": int(flow.grid.number_of_core_nodes)}
+        o_walls, o_cpus, o_done = [], [], []
+    for i in range(len(plan)):
+        if i > 0:
+            cspk_block(i)
+        if overland:
+            k, wall, cpu = _timed(_advance_overland, flow, spans[i])
+            o_walls.append(wall)
+            o_cpus.append(cpu)
+            o_done.append(k)
+    _rates(c, cells, walls, cpus, done)
     work = working_arrays(solver)
     state = state_arrays(solver)
     work_bytes = sum(a["nbytes"] for a in work)
     state_bytes = sum(a["nbytes"] for a in state)
-    record.update(
-        steps=steps, sim_time=solver.time - t_start, wall_s=wall, cpu_s=cpu,
-        rate_mcups=cells * steps / wall / 1e6, cpu_rate_mcups=cells * steps / cpu / 1e6,
+    c.update(
+        sim_time=solver.time - t_start,
         working_bytes=work_bytes, working_bytes_per_cell=work_bytes / cells,
         state_bytes=state_bytes, state_bytes_per_cell=state_bytes / cells,
         traced_peak_bytes=traced_peak, traced_peak_bytes_per_cell=traced_peak / cells,
-        rss_increase_bytes_per_cell=record["rss_increase_bytes"] / cells,
+        rss_increase_bytes_per_cell=c["rss_increase_bytes"] / cells,
         working_arrays=work, state_arrays=[a["name"] for a in state],
     )
-    return record
-
-
-def run_overland(n, sim_time):
-    """Time ``OverlandFlow`` at size ``n`` over ``sim_time`` simulated seconds.
-
-    After one untimed warm-up step, each step takes the component's own
-    stable ``calc_time_step()`` (the last one shortened to land on
-    ``sim_time``) and ``run_one_step(dt)``. Returns steps, sim_time, wall_s,
-    cpu_s and rate_mcups (core nodes times steps over wall time, millions).
-    """
-    flow = make_overland(n)
-    flow.run_one_step(flow.calc_time_step())
-    cells = int(flow.grid.number_of_core_nodes)
-    elapsed, steps = 0.0, 0
-    cpu0, wall0 = time.process_time(), time.perf_counter()
-    # A relative slack, or round-off in the sum of dt leaves a sliver step.
-    while sim_time - elapsed > 1e-9 * sim_time:
-        dt = min(flow.calc_time_step(), sim_time - elapsed)
-        flow.run_one_step(dt)
-        elapsed += dt
-        steps += 1
-    wall = time.perf_counter() - wall0
-    cpu = time.process_time() - cpu0
-    return {"n": n, "cells": cells, "steps": steps, "sim_time": elapsed, "wall_s": wall,
-            "cpu_s": cpu, "rate_mcups": cells * steps / wall / 1e6,
-            "cpu_rate_mcups": cells * steps / cpu / 1e6}
+    if overland:
+        o["sim_time"] = sum(spans)
+        _rates(o, o["cells"], o_walls, o_cpus, o_done)
+        row["overland"] = o
+        row["rate_ratio"] = c["rate_mcups"] / o["rate_mcups"]
+        row["time_to_solution_ratio"] = o["wall_s"] / c["wall_s"]
+        row["paired_rate_ratios"] = [a / b for a, b in zip(c["block_rates_mcups"],
+                                                           o["block_rates_mcups"])]
+        row["rate_ratio_median"] = float(np.median(row["paired_rate_ratios"]))
+    return row
 
 
 def compile_times(threads=None):
@@ -499,14 +560,17 @@ def evaluate_bars(record):
         bars.append({"bar": name, "target": target, "value": value,
                      "passed": None if value is None else bool(passed)})
 
-    rate = by_n.get(RATE_BAR_N, {}).get("cspk", {}).get("rate_mcups")
-    bar(f"M cell-updates/s at N = {RATE_BAR_N}", f">= {RATE_BAR:g}", rate,
+    # Medians over the timed blocks, and for OverlandFlow of the ratios of
+    # blocks timed back to back: robust to the host changing speed mid-run.
+    rate = by_n.get(RATE_BAR_N, {}).get("cspk", {}).get("rate_median_mcups")
+    bar(f"M cell-updates/s at N = {RATE_BAR_N} (block median)", f">= {RATE_BAR:g}", rate,
         rate is not None and rate >= RATE_BAR)
-    ratios = [r["rate_ratio"] for r in record["sizes"] if r.get("rate_ratio") is not None]
+    ratios = [r["rate_ratio_median"] for r in record["sizes"]
+              if r.get("rate_ratio_median") is not None]
     worst = min(ratios) if ratios else None
-    bar("rate / OverlandFlow rate (worst size)", f">= {OVERLAND_RATIO_BAR:g}", worst,
+    bar("rate / OverlandFlow rate (paired median, worst size)", f">= {OVERLAND_RATIO_BAR:g}", worst,
         worst is not None and worst >= OVERLAND_RATIO_BAR)
-    lo, hi = (by_n.get(m, {}).get("cspk", {}).get("rate_mcups") for m in LINEARITY_N)
+    lo, hi = (by_n.get(m, {}).get("cspk", {}).get("rate_median_mcups") for m in LINEARITY_N)
     lin = hi / lo if lo and hi else None
     bar(f"rate N = {LINEARITY_N[1]} / rate N = {LINEARITY_N[0]}",
         f"within {LINEARITY_TOLERANCE:.0%} of 1", lin,
@@ -563,16 +627,18 @@ def size_line(r):
     """One row of the per-size table (see ``SIZE_HEADER``)."""
     c, o = r["cspk"], r.get("overland")
     return (f"{r['n']:>5} {c['steps']:>6} {c['sim_time']:>8.3f} {c['wall_s']:>8.2f} "
-            f"{c['rate_mcups']:>8.2f} {c['cpu_rate_mcups']:>7.2f} {c['working_bytes_per_cell']:>7.1f} "
-            f"{c['rss_increase_bytes_per_cell']:>7.1f} "
+            f"{c['rate_mcups']:>8.2f} {c['rate_median_mcups']:>7.2f} {c['cpu_rate_mcups']:>7.2f} "
+            f"{c['working_bytes_per_cell']:>7.1f} {c['rss_increase_bytes_per_cell']:>7.1f} "
             f"{_fmt(o and o['steps'], '>6')} {_fmt(o and o['wall_s'], '>8.2f')} "
             f"{_fmt(o and o['rate_mcups'], '>8.2f')} {_fmt(r.get('rate_ratio'), '>6.2f')} "
+            f"{_fmt(r.get('rate_ratio_median'), '>6.2f')} "
             f"{_fmt(r.get('time_to_solution_ratio'), '>6.2f')} {c['loadavg_1min']:>5.1f}")
 
 
-SIZE_HEADER = ("    N  steps  sim [s] wall [s]  M cu/s CPU M/s  work B   RSS B "
-               "OFstep  OF wall  OF M/s  rate×  tts×  load\n"
-               "                                                /cell   /cell")
+SIZE_HEADER = ("    N  steps  sim [s] wall [s]  M cu/s  median CPU M/s  work B   RSS B "
+               "OFstep  OF wall  OF M/s  rate× paired  tts×  load\n"
+               "                                                        /cell   /cell"
+               "                               median")
 
 
 def format_report(record, table=True):
@@ -620,14 +686,19 @@ DEFINITIONS = {
     "rate_mcups": "cells x timed steps / wall seconds of the timed steps, in millions",
     "cpu_rate_mcups": "the same over process CPU seconds (all threads)",
     "rate_ratio": "cspk rate_mcups / overland rate_mcups",
+    "block_rates_mcups": f"the rate of each of the {TIMED_BLOCKS} timed blocks; the core and "
+                         "OverlandFlow take turns block by block over the same simulated spans",
+    "rate_median_mcups": "the median of block_rates_mcups (the bars use it)",
+    "paired_rate_ratios": "cspk block rate / overland block rate, for blocks timed back to back",
+    "rate_ratio_median": "the median of paired_rate_ratios (the bars use it)",
     "time_to_solution_ratio": "overland wall_s / cspk wall_s for the same simulated time "
                               "(> 1: cspk reaches it sooner)",
     "working_bytes_per_cell": "bytes of the solver's private ndarrays (distinct buffers) / cells",
     "state_bytes_per_cell": "bytes of its public ndarrays (state, bed, input fields) / cells",
     "traced_peak_bytes_per_cell": "tracemalloc peak over construction and the warm-up step / cells "
                                   "(solver copies of the inputs, all its arrays, transients)",
-    "rss_increase_bytes_per_cell": "peak RSS over construction and all steps minus RSS before "
-                                   "(inputs already built) / cells",
+    "rss_increase_bytes_per_cell": "peak RSS over construction, the warm-up step and the first "
+                                   "timed block minus RSS before (inputs already built) / cells",
     "compile": "seconds from the first import to the end of the first step on an 8 x 8 grid, "
                "each in a fresh interpreter",
 }
@@ -680,14 +751,8 @@ def run_benchmark(sizes=DEFAULT_SIZES, steps=None, sim_time=None, threads=None, 
     echo(SIZE_HEADER)
     for n in sizes:
         n_steps = steps if steps is not None or sim_time is not None else default_steps(n, budget)
-        row = {"n": n, "cspk": run_cspk(n, steps=n_steps, sim_time=sim_time)}
+        row = run_size(n, steps=n_steps, sim_time=sim_time, overland=overland)
         gc.collect()
-        if overland:
-            # The same simulated span as the core's timed steps.
-            row["overland"] = run_overland(n, row["cspk"]["sim_time"])
-            row["rate_ratio"] = row["cspk"]["rate_mcups"] / row["overland"]["rate_mcups"]
-            row["time_to_solution_ratio"] = row["overland"]["wall_s"] / row["cspk"]["wall_s"]
-            gc.collect()
         record["sizes"].append(row)
         echo(size_line(row))
     n_prof = profile_size(sizes)

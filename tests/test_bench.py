@@ -27,6 +27,7 @@ def test_quick_run_writes_a_complete_record(quick_record):
         assert c["steps"] == bench.default_steps(n, bench.QUICK_CELL_UPDATES)
         assert c["sim_time"] > 0.0 and c["wall_s"] > 0.0 and c["cpu_s"] >= 0.0
         assert c["rate_mcups"] == pytest.approx(n * n * c["steps"] / c["wall_s"] / 1e6)
+        assert min(c["block_rates_mcups"]) <= c["rate_median_mcups"] <= max(c["block_rates_mcups"])
         assert c["rss_increase_bytes_per_cell"] >= 0.0
         # The solver's copies of its inputs and its own arrays are all traced.
         assert c["traced_peak_bytes"] >= c["working_bytes"] + c["state_bytes"]
@@ -41,7 +42,7 @@ def test_quick_run_writes_a_complete_record(quick_record):
     assert kernels["face_fluxes (x)"] == kernels["face_fluxes (y)"] == 1.0
     assert kernels["lagrangian_corrector"] == 1.0
     assert {b["bar"] for b in r["bars"] if b["passed"] is None} >= {
-        "compile time, cold [s]", "rate / OverlandFlow rate (worst size)"}
+        "compile time, cold [s]", "rate / OverlandFlow rate (paired median, worst size)"}
     m = r["machine"]
     assert m["cpu_model"] and m["numba_threads"] >= 1
     assert r["source"] is None or len(r["source"]["commit"]) == 40
@@ -110,6 +111,33 @@ def test_run_benchmark_rejects_bad_arguments(kwargs, message):
 
 
 @pytest.mark.parametrize("kwargs", [{}, {"steps": 2, "sim_time": 1.0}])
-def test_run_cspk_needs_steps_or_sim_time(kwargs):
-    with pytest.raises(ValueError, match="run_cspk: give exactly one of steps and sim_time"):
-        bench.run_cspk(16, **kwargs)
+def test_run_size_needs_steps_or_sim_time(kwargs):
+    with pytest.raises(ValueError, match="run_size: give exactly one of steps and sim_time"):
+        bench.run_size(16, **kwargs)
+
+
+@pytest.mark.parametrize("kwargs", [{"steps": 7}, {"sim_time": 0.4}])
+def test_models_take_turns_over_the_same_simulated_spans(kwargs):
+    row = bench.run_size(16, **kwargs)
+    c, o = row["cspk"], row["overland"]
+    blocks = len(c["block_rates_mcups"])
+    assert blocks == len(o["block_rates_mcups"]) == len(row["paired_rate_ratios"])
+    assert blocks == (bench.TIMED_BLOCKS if "sim_time" in kwargs else min(7, bench.TIMED_BLOCKS))
+    if "steps" in kwargs:
+        assert c["steps"] == 7
+    else:
+        assert c["sim_time"] == pytest.approx(0.4, rel=1e-12)
+    # OverlandFlow covers exactly the core's simulated time, block by block
+    assert o["sim_time"] == pytest.approx(c["sim_time"], rel=1e-12)
+    assert c["rate_median_mcups"] == pytest.approx(np.median(c["block_rates_mcups"]))
+    assert row["paired_rate_ratios"] == pytest.approx(
+        [a / b for a, b in zip(c["block_rates_mcups"], o["block_rates_mcups"])])
+    assert row["rate_ratio_median"] == pytest.approx(np.median(row["paired_rate_ratios"]))
+    assert row["rate_ratio"] == pytest.approx(c["rate_mcups"] / o["rate_mcups"])
+    assert bench.size_line(row).split()[0] == "16"
+
+
+def test_block_plan_cuts_steps_into_near_equal_parts():
+    assert bench._block_plan(7, 5) == [2, 2, 1, 1, 1]
+    assert bench._block_plan(3, 5) == [1, 1, 1]
+    assert sum(bench._block_plan(2**24 // 256**2, 5)) == 2**24 // 256**2
