@@ -672,7 +672,7 @@ def format_report(record, table=True):
     lines.append("Bars:")
     for b in record["bars"]:
         verdict = {True: "PASS", False: "FAIL", None: "not measured"}[b["passed"]]
-        lines.append(f"  {b['bar']:<42} {_fmt(b['value'], '10.2f')}  {b['target']:<18} {verdict}")
+        lines.append(f"  {b['bar']:<52} {_fmt(b['value'], '10.2f')}  {b['target']:<18} {verdict}")
     load = record["loadavg"]
     if max(load["start"], load["end"]) > (m["usable_cpus"] or 1):
         lines.append(f"Note: the machine was busy (1-min load average {load['start']:.1f} at the "
