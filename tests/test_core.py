@@ -177,6 +177,26 @@ def test_transpose_gives_transposed_results():
     assert np.abs(s1.hu - s2.hv.T).max() <= 1e-12 * np.abs(s1.hu).max()
 
 
+@pytest.mark.parametrize("blocks", [1, 3, 40])
+def test_row_blocks_of_the_scratch_do_not_change_the_state(blocks):
+    # The corrector's pair factors and the face fluxes' slopes are kept per
+    # block of rows (one per thread by default); any count, more blocks than
+    # rows included, gives the same state bit for bit.
+    bed, h, closed = dam_break_on_relief((24, 17))
+    runs = []
+    for nb in (2, blocks):
+        s = CsphTvd(bed, 10.0, depth=h, closed=closed, manning_n=0.03)
+        for name in ("_pair_e", "_pair_n", "_pair_ne", "_pair_nw", "_flux_inv_d", "_flux_s_eta",
+                     "_flux_s_un", "_flux_s_ut", "_flux_half_db"):
+            setattr(s, name, np.zeros((nb,) + getattr(s, name).shape[1:]))
+        for _ in range(60):
+            s.step()
+        runs.append(s)
+    for field in ("depth", "hu", "hv"):
+        np.testing.assert_array_equal(getattr(runs[0], field), getattr(runs[1], field))
+    assert np.abs(runs[1].hu).max() > 0.0
+
+
 def test_periodic_domain_conserves_volume():
     x = np.linspace(0, 2 * np.pi, 32, endpoint=False)
     h = 1.0 + 0.3 * np.sin(x)[None, :] * np.cos(x)[:, None]
