@@ -251,11 +251,12 @@ def _advance_overland(flow, span):
     return steps
 
 
-def _rates(record, cells, walls, cpus, steps):
-    record.update(wall_s=sum(walls), cpu_s=sum(cpus), steps=sum(steps),
-                  rate_mcups=cells * sum(steps) / sum(walls) / 1e6,
-                  cpu_rate_mcups=cells * sum(steps) / sum(cpus) / 1e6,
-                  block_rates_mcups=[cells * k / w / 1e6 for k, w in zip(steps, walls)])
+def _rates(record, cells, blocks):
+    """Totals and rates of the timed ``blocks``, each ``(steps, wall, cpu)`` as ``_timed`` gives."""
+    steps, wall, cpu = (sum(b[k] for b in blocks) for k in range(3))
+    record.update(wall_s=wall, cpu_s=cpu, steps=steps, rate_mcups=cells * steps / wall / 1e6,
+                  cpu_rate_mcups=cells * steps / cpu / 1e6,
+                  block_rates_mcups=[cells * k / w / 1e6 for k, w, _ in blocks])
     record["rate_median_mcups"] = float(np.median(record["block_rates_mcups"]))
 
 
@@ -308,14 +309,11 @@ def run_size(n, steps=None, sim_time=None, overland=True, blocks=TIMED_BLOCKS):
                 solver.step()
             return plan[i]
 
-        walls, cpus, done, spans = [], [], [], []
+        c_blocks, spans = [], []
 
         def cspk_block(i):
             t0 = solver.time
-            k, wall, cpu = _timed(advance, i)
-            walls.append(wall)
-            cpus.append(cpu)
-            done.append(k)
+            c_blocks.append(_timed(advance, i))
             spans.append(solver.time - t0)
 
         cspk_block(0)
@@ -324,16 +322,13 @@ def run_size(n, steps=None, sim_time=None, overland=True, blocks=TIMED_BLOCKS):
         flow = make_overland(n)
         flow.run_one_step(flow.calc_time_step())
         o = {"n": n, "cells": int(flow.grid.number_of_core_nodes)}
-        o_walls, o_cpus, o_done = [], [], []
+        o_blocks = []
     for i in range(len(plan)):
         if i > 0:
             cspk_block(i)
         if overland:
-            k, wall, cpu = _timed(_advance_overland, flow, spans[i])
-            o_walls.append(wall)
-            o_cpus.append(cpu)
-            o_done.append(k)
-    _rates(c, cells, walls, cpus, done)
+            o_blocks.append(_timed(_advance_overland, flow, spans[i]))
+    _rates(c, cells, c_blocks)
     work = working_arrays(solver)
     state = state_arrays(solver)
     work_bytes = sum(a["nbytes"] for a in work)
@@ -348,7 +343,7 @@ def run_size(n, steps=None, sim_time=None, overland=True, blocks=TIMED_BLOCKS):
     )
     if overland:
         o["sim_time"] = sum(spans)
-        _rates(o, o["cells"], o_walls, o_cpus, o_done)
+        _rates(o, o["cells"], o_blocks)
         row["overland"] = o
         row["rate_ratio"] = c["rate_mcups"] / o["rate_mcups"]
         row["time_to_solution_ratio"] = o["wall_s"] / c["wall_s"]
