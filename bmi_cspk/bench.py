@@ -404,7 +404,7 @@ def stage_profile(n, steps, bandwidth_bytes=REFERENCE_BYTES):
             solver.step()
         total = time.perf_counter() - wall0
     groups = {}
-    for name, k in kernels.items():
+    for k in kernels.values():
         groups[k["group"]] = groups.get(k["group"], 0.0) + k["seconds"]
     groups[GLUE_GROUP] = total - sum(groups.values())
     cells = n * n

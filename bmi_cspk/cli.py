@@ -98,10 +98,10 @@ from bmi_cspk.config import (
     load_config,
     load_domain,
 )
-from bmi_cspk.io import DEM, FloodMaps, NetCDFWriter, write_geotiff
 from bmi_cspk.core.solver import landing_step
-from bmi_cspk.parallel.launch import mpi_world_size
+from bmi_cspk.io import DEM, FloodMaps, NetCDFWriter, write_geotiff
 from bmi_cspk.io.maps import MAPS
+from bmi_cspk.parallel.launch import mpi_world_size
 
 __all__ = [
     "EXTRA_KEYS",

@@ -72,7 +72,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
@@ -236,7 +236,7 @@ def _l1(numerical, exact):
 
 
 # -------------------------------------------------------------------- Test 1
-@lru_cache(maxsize=None)
+@cache
 def dam_break_profile(h_left, h_right, nx, t=DAM_BREAK_TIME):
     """Test 1's run: ``(x, depth, velocity, exact depth, exact velocity)`` at ``t``.
 
@@ -299,7 +299,7 @@ def dam_break_order(h_left=20.0, h_right=10.0, nxs=(100, 500), t=DAM_BREAK_TIME)
 
 
 # -------------------------------------------------------------------- Test 2
-@lru_cache(maxsize=None)
+@cache
 def _ritter_run(h_left, nx, times):
     dx, x = _centres(nx)
     snapshots = []
@@ -344,7 +344,7 @@ def _thacker_exact(x, t):
                                     x_center=CENTRE, g=G)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _thacker_run(nx, periods):
     dx, x = _centres(nx)
     bed = analytic.thacker_bed(x, THACKER_A, THACKER_H0, x_center=CENTRE)
@@ -446,7 +446,7 @@ def _run_to_steady(s, t_max, window=500):
             return residual
 
 
-@lru_cache(maxsize=None)
+@cache
 def _steady_run(kind, nx, t_max):
     """One Test 4 run; ``kind`` is ``(bed, froude)``, ``("laval",)`` or ``("jump",)``."""
     dx, x = _centres(nx)
@@ -560,7 +560,7 @@ def transcritical_case(jump=False, nx=500, t_max=None):
 
 
 # -------------------------------------------------------------------- Test 5
-@lru_cache(maxsize=None)
+@cache
 def _circular_dam_run(nx, ny, t_end, radius, seed, sample_every):
     from .synthetic import circular_dam, floodplain_dem
 
@@ -609,7 +609,7 @@ def circular_dam_case(nx=80, ny=60, t_end=900.0, radius=600.0, seed=2011, sample
 
 
 # -------------------------------------------------------- smooth convergence
-@lru_cache(maxsize=None)
+@cache
 def _smooth_run(nx):
     dx, x = _centres(nx)
     k = 2.0 * math.pi / LENGTH

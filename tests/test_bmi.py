@@ -257,7 +257,7 @@ def test_value_pointers_share_memory_with_the_model_state(tmp_path):
     core = model._model
     model.set_value(HU, np.linspace(-0.05, 0.05, 48))
     pointers = {name: model.get_value_ptr(name) for name in INTENDED_UNITS}
-    for name, pointer in pointers.items():
+    for pointer in pointers.values():
         assert pointer.ndim == 1 and pointer.size == 48 and pointer.dtype == np.float64
         assert pointer.flags.c_contiguous
     for name, attr in CORE_ARRAYS.items():
@@ -469,7 +469,8 @@ def test_manning_input_is_refused_under_chezy_friction(tmp_path):
 )
 def test_unknown_variable_names_are_named(tmp_path, method, args):
     model = make_bmi(tmp_path, "grid: {shape: [3, 3]}\n")
-    with pytest.raises(ValueError, match=r"unknown variable 'sea_water__depth'; the variables are: land_surface_water__depth"):
+    with pytest.raises(ValueError,
+                       match=r"unknown variable 'sea_water__depth'; the variables are: land_surface_water__depth"):
         getattr(model, method)("sea_water__depth", *args)
 
 

@@ -166,7 +166,8 @@ def test_bad_arguments_raise_with_the_argument_named():
     flow = CsphTvdFlow(grid)
     with pytest.raises(ValueError, match="rainfall_intensity must be non-negative"):
         flow.rainfall_intensity = -np.ones(grid.number_of_nodes)
-    with pytest.raises(ValueError, match=r"rainfall_intensity must be a scalar or an array of one value per node \(42,\)"):
+    with pytest.raises(ValueError,
+                       match=r"rainfall_intensity must be a scalar or an array of one value per node \(42,\)"):
         flow.rainfall_intensity = np.ones(3)
     with pytest.raises(ValueError, match="mannings_n: no node field named 'roughness'"):
         CsphTvdFlow(grid, mannings_n="roughness")

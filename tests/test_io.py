@@ -15,8 +15,17 @@ from rasterio.crs import CRS
 from rasterio.warp import transform as warp_points
 
 import bmi_cspk
-from bmi_cspk.io import (DEM, FloodMaps, NetCDFWriter, dem_from_array, dem_from_grid,
-                         fields_to_grid, read_dem, utm_crs_for, write_geotiff)
+from bmi_cspk.io import (
+    DEM,
+    FloodMaps,
+    NetCDFWriter,
+    dem_from_array,
+    dem_from_grid,
+    fields_to_grid,
+    read_dem,
+    utm_crs_for,
+    write_geotiff,
+)
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 UTM38 = CRS.from_epsg(32638)

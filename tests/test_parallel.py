@@ -185,7 +185,7 @@ def launched(tmp_path_factory):
     return get
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _serial(name):
     case = scenario(name, HUGO)
     # One thread: these grids are too small for threads to pay, and on a busy

@@ -212,11 +212,11 @@ def _face_flux_kernel(limiter, riemann):
                 if jj >= G + j0:
                     a = jj - G
                     for f in range(m):
-                        r, l = f + G, f + i_c  # the face's cells: r, l behind it
+                        r, lc = f + G, f + i_c  # the face's cells: r, lc behind it
                         f_h[a, f], f_un[a, f], f_ut[a, f] = _face(
-                            eta_m[jq, l], un_m[jq, l], ut_m[jq, l], bp[jq, l], closed[jq, l],
-                            disp[jq, l], s_eta[b, behind, l], s_un[b, behind, l],
-                            s_ut[b, behind, l], half_db[b, behind, l],
+                            eta_m[jq, lc], un_m[jq, lc], ut_m[jq, lc], bp[jq, lc], closed[jq, lc],
+                            disp[jq, lc], s_eta[b, behind, lc], s_un[b, behind, lc],
+                            s_ut[b, behind, lc], half_db[b, behind, lc],
                             eta_m[jj, r], un_m[jj, r], ut_m[jj, r], bp[jj, r], closed[jj, r],
                             disp[jj, r], s_eta[b, slot, r], s_un[b, slot, r], s_ut[b, slot, r],
                             half_db[b, slot, r], h, riemann, g)

@@ -32,11 +32,11 @@ from .boundaries import (
     BOUNDARY_KINDS,
     DEPTH,
     DISCHARGE,
-    G,
     PERIODIC,
     SIDES,
     STAGE,
     SUPERCRITICAL,
+    G,
     apply_inflow_ghosts,
     fill_bed_ghosts,
     fill_ghosts,
@@ -99,7 +99,8 @@ def parse_boundary(spec, side="boundary"):
             raise ValueError(f"boundaries[{side!r}][{k!r}]: must be finite, got {v}")
         vals[k] = v
     if vals.get("discharge", 0.0) < 0.0:
-        raise ValueError(f"boundaries[{side!r}]['discharge']: inflow discharge must be >= 0 (m^2/s into the domain), got {vals['discharge']}")
+        raise ValueError(f"boundaries[{side!r}]['discharge']: inflow discharge must be >= 0 "
+                         f"(m^2/s into the domain), got {vals['discharge']}")
     if "depth" in vals and vals["depth"] < 0.0:
         raise ValueError(f"boundaries[{side!r}]['depth']: must be >= 0, got {vals['depth']}")
     if keys == {"discharge"}:

@@ -31,7 +31,7 @@ from __future__ import annotations
 import functools
 import math
 import tempfile
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import netCDF4
@@ -96,7 +96,7 @@ def _parse_reference_time(reference_time) -> str:
             raise ValueError(f"reference_time must be an ISO 8601 date-time such as "
                              f"'2011-04-15 00:00:00', got {reference_time!r}") from err
     if stamp.tzinfo is not None:
-        stamp = stamp.astimezone(timezone.utc).replace(tzinfo=None)
+        stamp = stamp.astimezone(UTC).replace(tzinfo=None)
     return stamp.strftime("%Y-%m-%d %H:%M:%S")
 
 
@@ -162,7 +162,7 @@ class NetCDFWriter:
 
     def _define(self, nc, dem, reference, config_text, attrs, dtype):
         ny, nx = self.shape
-        now = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+        now = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
         nc.setncatts({
             "Conventions": "CF-1.8",
             "title": "bmi_cspk shallow-water simulation",

@@ -116,8 +116,9 @@ def decompose(shape, n_ranks: int, layout=None) -> list[Tile]:
     ``n_ranks``); by default :func:`process_grid` picks it. Returns the tiles
     in rank order.
 
-    >>> [(t.rows, t.cols) for t in decompose((5, 8), 3, layout=(1, 3))]
-    [(slice(0, 5, None), slice(0, 3, None)), (slice(0, 5, None), slice(3, 6, None)), (slice(0, 5, None), slice(6, 8, None))]
+    >>> [(t.rows, t.cols) for t in decompose((5, 8), 3, layout=(1, 3))]  # doctest: +NORMALIZE_WHITESPACE
+    [(slice(0, 5, None), slice(0, 3, None)), (slice(0, 5, None), slice(3, 6, None)),
+     (slice(0, 5, None), slice(6, 8, None))]
     """
     ny, nx = _check_shape(shape)
     if layout is None:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.boundaries import EAST, G, NORTH, SOUTH, WEST
+from ..core.boundaries import EAST, NORTH, SOUTH, WEST, G
 from ._mpi import MPI
 
 __all__ = ["HaloExchange"]
