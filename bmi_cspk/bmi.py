@@ -110,6 +110,7 @@ import numpy as np
 from bmipy import Bmi
 
 from bmi_cspk.config import build_solver, load_config, load_domain
+from bmi_cspk.core.forces import cbrt_into
 
 __all__ = ["BmiCsphTvd", "DEFAULT_CONFIG"]
 
@@ -140,13 +141,14 @@ WIND_STRESS_Y = "atmosphere_air_flowing__y_z_component_of_stress"
 @dataclass(frozen=True)
 class _Variable:
     """``units`` (UDUNITS); ``output``: listed as an output (else an input);
-    ``settable``; ``minimum`` of values set; ``open_only``: set values on
-    closed cells are ignored."""
+    ``settable``; ``minimum``, ``maximum`` of values set; ``open_only``: set
+    values on closed cells are ignored."""
 
     units: str
     output: bool
     settable: bool = True
     minimum: float = -math.inf
+    maximum: float = math.inf
     open_only: bool = False
 
 
@@ -160,7 +162,7 @@ _VARIABLES = {
     RAIN: _Variable("m s-1", output=False, minimum=0.0),
     INFILTRATION: _Variable("m s-1", output=False, minimum=0.0),
     BED: _Variable("m", output=False, open_only=True),
-    MANNING_CUBED: _Variable("s3 m-1", output=False, minimum=0.0),
+    MANNING_CUBED: _Variable("s3 m-1", output=False, minimum=0.0, maximum=1e57),
     FORCE_X: _Variable("m s-2", output=False),
     FORCE_Y: _Variable("m s-2", output=False),
     WIND_STRESS_X: _Variable("Pa", output=False),
@@ -504,6 +506,8 @@ class BmiCsphTvd(Bmi):
             raise ValueError(
                 f"set {name}: values must be >= {var.minimum:g}; got {values.min()!r}"
             )
+        if (values > var.maximum).any():
+            raise ValueError(f"set {name}: values must be <= {var.maximum:g}; got {values.max()!r}")
         if name == STAGE:
             self._values[DEPTH][where] = np.maximum(values - self._values[BED][where], 0.0)
         else:
@@ -515,7 +519,9 @@ class BmiCsphTvd(Bmi):
         """Hand the BMI-held inputs to the model."""
         np.subtract(self._values[RAIN], self._values[INFILTRATION], out=self._source)
         self._source[self._closed] = 0.0
-        np.cbrt(self._values[MANNING_CUBED], out=self._manning)
+        # not np.cbrt: its last bit depends on the host (n^3 = 0.125 gave n = 0.49999999999999994
+        # on an AVX2 host), the solver's own cube root is exact on exact cubes everywhere
+        cbrt_into(self._values[MANNING_CUBED], self._manning)
 
     def _refresh_derived(self) -> None:
         """Recompute the derived outputs (stage, velocities) from the state."""

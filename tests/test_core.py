@@ -503,14 +503,35 @@ def test_bad_time_controls(bad):
         s.run_until(0.5)
 
 
-def test_cbrt_positive_matches_libm_to_two_ulp_over_its_range():
+def test_cbrt_positive_is_within_half_an_ulp_of_the_true_root_over_its_range():
+    # The reference is the cube root to 50 digits (decimal), not np.cbrt, whose
+    # last bit depends on the host's libm or SIMD library.
+    from decimal import Decimal, localcontext
+
     from bmi_cspk.core.forces import cbrt_positive
 
-    x = np.exp(np.random.default_rng(7).uniform(math.log(2.0**-189), math.log(2.0**189), 20000))
-    x = np.concatenate([x, [1.0, 8.0, 0.125, 27.0, 1e-30, 1e4, 7.999999999999999, 2.0**-189]])
-    got = np.array([cbrt_positive(v) for v in x])
-    np.testing.assert_allclose(got, np.cbrt(x), rtol=4.5e-16, atol=0.0)
+    x = np.exp(np.random.default_rng(7).uniform(math.log(2.0**-189), math.log(2.0**189), 4000))
+    x = np.concatenate([x, [1.0, 8.0, 0.125, 27.0, 1e-30, 1e4, 7.999999999999999, 2.0**-189, 2.0**189]])
+    worst = 0.0
+    with localcontext() as ctx:
+        ctx.prec = 50
+        third = Decimal(1) / Decimal(3)
+        for v in x:
+            got = cbrt_positive(float(v))
+            exact = Decimal(float(v)) ** third
+            worst = max(worst, float(abs(Decimal(got) - exact) / Decimal(float(np.spacing(got)))))
+    assert worst <= 0.501, worst
     assert cbrt_positive(0.0) == 0.0 and cbrt_positive(-1.0) == 0.0
+
+
+def test_cbrt_positive_is_exact_on_exact_cubes():
+    from bmi_cspk.core.forces import cbrt_into
+
+    # roots of at most 17 significant bits: their cubes are exact in binary64
+    root = np.arange(1.0, 2.0**17, 13.0)[np.newaxis, :] * 2.0 ** np.arange(-60, 41, 10.0)[:, np.newaxis]
+    got = np.empty_like(root)
+    cbrt_into(root**3, got)
+    np.testing.assert_array_equal(got, root)
 
 
 def test_inverse_depth_is_one_over_h_when_wet_and_bounded_when_thin():

@@ -91,13 +91,37 @@ def _cbrt_reduce(m, scale, step):
     return m, scale
 
 
+# Veltkamp's splitting constant for binary64, 2^27 + 1
+_SPLIT = 134217729.0
+
+
+@njit(**FAST)
+def two_product(a, b):
+    """``(p, e)`` with ``p = fl(a b)`` and ``p + e = a b`` exactly (Dekker 1971).
+
+    Plain arithmetic, no fused multiply-add: numba compiles without
+    floating-point contraction, so this gives the same bits on every IEEE-754
+    host, with or without FMA, whatever the vector width."""
+    p = a * b
+    ca = _SPLIT * a
+    ah = ca - (ca - a)
+    al = a - ah
+    cb = _SPLIT * b
+    bh = cb - (cb - b)
+    bl = b - bh
+    return p, ((ah * bh - p) + ah * bl + al * bh) + al * bl
+
+
 @njit(**FAST)
 def cbrt_positive(x):
     """Cube root of ``x`` in ``[2^-189, 2^189]`` (1e-57 to 1e57) by arithmetic
-    only (libm's cbrt is a call the vectoriser cannot cross): range reduction
-    to ``[1, 8)`` by exact powers of two, a quartic first guess (5e-3) and two
-    Halley steps (cubic convergence: 1e-7, then round-off). ``x <= 0`` gives
-    0."""
+    only (libm's cbrt is a call the vectoriser cannot cross, and its last bit
+    differs between hosts): range reduction to ``[1, 8)`` by exact powers of
+    two, a quartic first guess (5e-3), two Halley steps (cubic convergence:
+    1e-7, then a few ulp of round-off) and a last Newton step on the residual
+    ``m - y^3`` computed exactly (``two_product``). The result is within half
+    an ulp and a hair of the true root on every host, so exact cubes give
+    their exact root. ``x <= 0`` gives 0."""
     m, scale = _cbrt_reduce(x, 1.0, _S32)
     m, scale = _cbrt_reduce(m, scale, _S16)
     m, scale = _cbrt_reduce(m, scale, _S8)
@@ -114,7 +138,23 @@ def cbrt_positive(x):
     y = y * (y3 + 2.0 * m) / (2.0 * y3 + m)
     y3 = y * y * y
     y = y * (y3 + 2.0 * m) / (2.0 * y3 + m)
+    y2, e2 = two_product(y, y)
+    y3, e3 = two_product(y2, y)
+    # m - y3 is exact (Sterbenz: y3 is within a few ulp of m); e2 y is the
+    # part of y^3 that y2 y dropped, its own rounding far below an ulp
+    y = y + (((m - y3) - e3) - e2 * y) / (3.0 * y2)
     return scale * y if x > 0.0 else 0.0
+
+
+@njit(cache=True)
+def cbrt_into(x, out):
+    """``out[...] = cbrt_positive(x)`` elementwise: the cube root of the
+    solver's own, the same bits on every host (``np.cbrt`` follows the host's
+    libm or SIMD library and can miss exact cubes by an ulp)."""
+    xf = x.reshape(-1)
+    of = out.reshape(-1)
+    for k in range(xf.size):
+        of[k] = cbrt_positive(xf[k])
 
 
 @njit(**FAST)
