@@ -192,9 +192,10 @@ class CsphTvdFlow(Component):
     :meth:`run_one_step` calls the core's ``step(until=end of the call)`` until the
     time left is used up, so a call of ``dt`` seconds lands on ``dt`` exactly;
     after every sub-step the held cells are reset. ``dt=None`` takes one
-    stable step. ``surface_water__discharge`` is the face flux averaged over all
-    sub-steps of the call, so ``q * width * dt`` is the exact volume that
-    crossed a link during it.
+    stable step. ``surface_water__discharge`` [m**2/s] is the discharge *per unit
+    width* (unit discharge) normal to each link, positive in the link direction:
+    the face flux averaged over all sub-steps of the call, so ``q * width * dt``
+    is the exact volume [m**3] that crossed a link during it.
 
     Coupling
     --------
@@ -308,11 +309,10 @@ class CsphTvdFlow(Component):
             "optional": True,
             "units": "m**2/s",
             "mapping": "link",
-            "doc": (
-                "Discharge of surface water per unit width (unit discharge) "
-                "normal to each link, positive in the link direction, averaged "
-                "over the last run_one_step; multiply by the face width for m**3/s"
-            ),
+            # Landlab's shared doc string (every component that writes this
+            # field uses it); the per-unit-width meaning is in the units and
+            # in the class docstring ("Time stepping").
+            "doc": "Volumetric discharge of surface water",
         },
         "surface_water__x_acceleration": {
             "dtype": float,

@@ -112,10 +112,8 @@ def test_doc_strings_identical_to_landlab_for_shared_names():
         for name, meta in comp._info.items():
             landlab_docs.setdefault(name, set()).add(meta["doc"])
     shared = set(CsphTvdFlow._info) & set(landlab_docs)
-    # surface_water__discharge is per unit width here, as the issue demands, while
-    # Landlab's own components document it as "Volumetric discharge of surface water".
-    shared.discard("surface_water__discharge")
     assert {
+        "surface_water__discharge",
         "topographic__elevation",
         "surface_water__depth",
         "water_surface__elevation",
@@ -125,9 +123,41 @@ def test_doc_strings_identical_to_landlab_for_shared_names():
         assert landlab_docs[name] == {CsphTvdFlow._info[name]["doc"]}, name
 
 
-def test_discharge_doc_says_per_unit_width():
-    doc = CsphTvdFlow.var_definition("surface_water__discharge")
-    assert "per unit width" in doc
+def test_discharge_is_documented_per_unit_width():
+    # Landlab's doc string is shared; the per-unit-width meaning lives in the
+    # units and in the component's docstring.
+    assert CsphTvdFlow.var_units("surface_water__discharge") == "m**2/s"
+    assert "*per unit\n    width* (unit discharge)" in CsphTvdFlow.__doc__
+
+
+# Landlab's own component conventions (tests/components/test_components.py in
+# Landlab's repository), run with CsphTvdFlow among Landlab's components.
+_REQUIRED_INFO = {"doc", "mapping", "dtype", "intent", "optional", "units"}
+_VALID_LOCATIONS = ("grid", "node", "link", "patch", "corner", "face", "cell")
+
+
+def test_landlab_component_metadata_convention():
+    grid = RasterModelGrid((10, 10))
+    assert CsphTvdFlow._unit_agnostic in (True, False)
+    for name, info in CsphTvdFlow._info.items():
+        if "in" in info["intent"]:
+            grid.add_zeros(name, at=info["mapping"], dtype=info["dtype"])
+        assert set(info) == _REQUIRED_INFO, name
+        assert info["mapping"] in _VALID_LOCATIONS, name
+    CsphTvdFlow(grid)
+    for name, info in CsphTvdFlow._info.items():
+        if "out" in info["intent"] and not info["optional"]:
+            assert name in grid[info["mapping"]], name
+            assert grid[info["mapping"]][name].dtype == info["dtype"], name
+
+
+def test_landlab_consistent_doc_names_with_csphtvdflow_appended():
+    docs = {}
+    for comp in [*COMPONENTS, CsphTvdFlow]:
+        for name, info in comp._info.items():
+            docs.setdefault(name, {}).setdefault(info["doc"], []).append(comp.__name__)
+    inconsistent = {name: by_doc for name, by_doc in docs.items() if len(by_doc) > 1}
+    assert not inconsistent, inconsistent
     assert CsphTvdFlow.var_units("surface_water__discharge") == "m**2/s"
 
 
