@@ -190,7 +190,14 @@ def _flat_view(array: np.ndarray) -> np.ndarray:
 
 
 def _fill(dest: np.ndarray, values, what: str) -> np.ndarray:
-    """Copy ``values`` into the caller's buffer ``dest`` and return ``dest``."""
+    """Copy ``values`` into the caller's buffer ``dest`` and return ``dest``;
+    a buffer that cannot hold every float64 exactly (an int32 or float32
+    one would truncate or round silently) is refused."""
+    if not isinstance(dest, np.ndarray):
+        raise TypeError(f"{what} needs a numpy array buffer of dtype float64; got {type(dest).__name__}")
+    if not np.can_cast(np.float64, dest.dtype, casting="safe"):
+        raise TypeError(f"{what} needs a buffer of dtype float64 (the variable's type); a {dest.dtype} "
+                        "buffer cannot hold its values exactly")
     values = np.asarray(values)
     if dest.size != values.size:
         raise ValueError(f"{what} needs a buffer of {values.size} items; got {dest.size}")
@@ -490,7 +497,11 @@ class BmiCsphTvd(Bmi):
             raise ValueError(
                 f"{name} cannot be set: this run uses Chezy friction (config key 'chezy')"
             )
-        values = np.asarray(src, dtype=np.float64).reshape(-1)
+        values = np.asarray(src)
+        if values.dtype.kind not in "iuf":
+            raise TypeError(f"set {name}: values must be numbers (float64); got an array of dtype "
+                            f"{values.dtype}")
+        values = values.astype(np.float64, copy=False).reshape(-1)
         expected = target.size if inds is None else inds.size
         if values.size != expected:
             raise ValueError(f"set {name}: expected {expected} values; got {values.size}")

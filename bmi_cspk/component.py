@@ -12,6 +12,9 @@ is one cell of the core (node fields reshaped to ``grid.shape`` are the core's
 (see :class:`CsphTvdFlow`).
 """
 
+import math
+import numbers
+
 import numpy as np
 from landlab import Component, NodeStatus, RasterModelGrid
 
@@ -437,6 +440,14 @@ class CsphTvdFlow(Component):
             raise TypeError(
                 f"CsphTvdFlow needs a RasterModelGrid, got {type(grid).__name__}"
             )
+        if grid.number_of_core_nodes == 0:
+            # Landlab makes every perimeter node a boundary node: a channel of
+            # one row of N cells is a grid of 3 rows and N + 2 columns.
+            raise ValueError(
+                f"CsphTvdFlow: the grid of shape {grid.shape} has no core nodes (its nodes are all "
+                "on the perimeter, which Landlab makes boundary nodes); a 1-D channel of N cells "
+                "is RasterModelGrid((3, N + 2))"
+            )
         super().__init__(grid)
         self.initialize_output_fields()
         for name in (
@@ -487,9 +498,6 @@ class CsphTvdFlow(Component):
         )
         self._time = 0.0
         self._substeps = 0
-        self._held_inflow = 0.0
-        self._held_outflow = 0.0
-        self._external_edits = 0.0
         self._write_fields(np.zeros(self._core.face_flux_x.shape),
                            np.zeros(self._core.face_flux_y.shape))
 
@@ -631,8 +639,8 @@ class CsphTvdFlow(Component):
             raise ValueError(
                 "surface_water__x_velocity and surface_water__y_velocity must be finite"
             )
+        # the core books the volume this adds as an external edit at its next step
         h, hu, hv = (a.reshape(-1) for a in (self._core.depth, self._core.hu, self._core.hv))
-        self._external_edits += float(np.sum(new_h - h[edited])) * self._area
         h[edited] = new_h
         hu[edited] = new_u * new_h
         hv[edited] = new_v * new_h
@@ -641,11 +649,11 @@ class CsphTvdFlow(Component):
         """Reset the held cells after a sub-step, booking the exchanged volume."""
         h, hu, hv = (a.reshape(-1) for a in (self._core.depth, self._core.hu, self._core.hv))
         gained = (h[self._held] - self._hold_h) * self._area
-        self._held_outflow += float(np.sum(gained[gained > 0.0]))
-        self._held_inflow -= float(np.sum(gained[gained < 0.0]))
         h[self._held] = self._hold_h
         hu[self._held] = self._hold_hu
         hv[self._held] = self._hold_hv
+        self._core.book_boundary_exchange(-float(np.sum(gained[gained < 0.0])),
+                                          float(np.sum(gained[gained > 0.0])))
 
     def _write_fields(self, flux_x, flux_y):
         """Write the core's state and the mean face fluxes back to the grid."""
@@ -677,8 +685,12 @@ class CsphTvdFlow(Component):
             Duration [s]; the last sub-step is shortened to land exactly on it.
             ``None``: a single stable step (CFL, eq. 26) of the core's choosing.
         """
-        if dt is not None and not (np.isfinite(dt) and dt > 0.0):
-            raise ValueError(f"dt must be a positive finite number of seconds, got {dt!r}")
+        if dt is not None:
+            if isinstance(dt, (bool, np.bool_)) or not isinstance(dt, numbers.Real):
+                raise TypeError(f"dt must be a number of seconds (or None), got {dt!r} "
+                                f"({type(dt).__name__})")
+            if not (math.isfinite(dt) and dt > 0.0):
+                raise ValueError(f"dt must be a positive finite number of seconds, got {dt!r}")
         self._read_fields()
         core = self._core
         flux_x = np.zeros(core.face_flux_x.shape)
@@ -728,24 +740,9 @@ class CsphTvdFlow(Component):
         ``sources`` (net volume added by rain and ``water__unit_flux_in``),
         ``boundary_inflow`` and ``boundary_outflow`` (through the sides and the
         held cells), ``external_edits`` (net volume added by edits of
-        ``surface_water__depth`` between calls) and ``closure_error``, the
-        relative error ``|storage - initial - sources - external_edits -
-        boundary_inflow + boundary_outflow|`` over the largest of those terms.
+        ``surface_water__depth`` between calls, or of ``core.depth``) and
+        ``closure_error``, the relative error ``|storage - initial - sources -
+        external_edits - boundary_inflow + boundary_outflow|`` over the largest
+        of those terms: the core's budget (:attr:`CsphTvd.mass_balance`).
         """
-        core = self._core.mass_balance
-        budget = {
-            "storage": float(core["storage"]),
-            "initial": float(core["initial"]),
-            "sources": float(core["sources"]),
-            "boundary_inflow": float(core["boundary_inflow"]) + self._held_inflow,
-            "boundary_outflow": float(core["boundary_outflow"]) + self._held_outflow,
-            "external_edits": self._external_edits,
-        }
-        residual = (
-            budget["storage"] - budget["initial"] - budget["sources"]
-            - budget["external_edits"] - budget["boundary_inflow"]
-            + budget["boundary_outflow"]
-        )
-        scale = max(abs(value) for value in budget.values())
-        budget["closure_error"] = abs(residual) / max(scale, np.finfo(float).tiny)
-        return budget
+        return self._core.mass_balance

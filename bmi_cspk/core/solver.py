@@ -21,8 +21,11 @@ Decisions on the open points of the paper (see ``sph``, ``riemann``,
 * friction point-implicit in (16)/(19), Coriolis by the trapezoidal rule.
 """
 
+import json
 import math
+import os
 from contextlib import nullcontext
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -48,7 +51,21 @@ from .limiters import LIMITERS
 from .riemann import RIEMANN_SOLVERS
 from .sph import lattice_weights
 
-__all__ = ["CsphTvd", "landing_step", "parse_boundary"]
+__all__ = ["CHECKPOINT_VERSION", "CsphTvd", "landing_step", "parse_boundary", "read_checkpoint_extra"]
+
+#: The ``dry_depth`` range accepted [m]: a desingularisation depth (of order
+#: 1e-6 m) whose fourth power stays a normal float64.
+DRY_DEPTH_RANGE = (1e-12, 1.0)
+
+#: The format tag and version of the restart files of ``CsphTvd.save``.
+CHECKPOINT_FORMAT = "bmi_cspk.CsphTvd checkpoint"
+CHECKPOINT_VERSION = 1
+# The per-cell arrays of a checkpoint (chezy too, when that is the friction law).
+_CHECKPOINT_FIELDS = ("bed", "depth", "hu", "hv", "closed", "source", "force_x", "force_y",
+                      "manning_n", "wind_stress_x", "wind_stress_y")
+_FRICTION_NAMES = {FRICTION_NONE: "none", FRICTION_MANNING: "manning", FRICTION_CHEZY: "chezy"}
+# Keys of a checkpoint's extra arrays (``save(extra=...)``) carry this prefix.
+_EXTRA_PREFIX = "extra."
 
 
 def _as_field(value, shape, name, *, allow_nan=None):
@@ -112,6 +129,26 @@ def parse_boundary(spec, side="boundary"):
     if vals["depth"] <= 0.0:
         raise ValueError(f"boundaries[{side!r}]: supercritical inflow needs depth > 0, got {vals['depth']}")
     return SUPERCRITICAL, vals["discharge"], vals["depth"]
+
+
+def _boundary_specs(kinds, q, h):
+    """The spec of each side (as ``parse_boundary`` takes it) from the kind
+    codes and the discharges and depths or stages of the four sides."""
+    names = {v: k for k, v in BOUNDARY_KINDS.items()}
+    out = {}
+    for k, side in enumerate(SIDES):
+        kind = int(kinds[k])
+        if kind in names:
+            out[side] = names[kind]
+        elif kind == DISCHARGE:
+            out[side] = {"discharge": float(q[k])}
+        elif kind == DEPTH:
+            out[side] = {"depth": float(h[k])}
+        elif kind == STAGE:
+            out[side] = {"stage": float(h[k])}
+        else:
+            out[side] = {"discharge": float(q[k]), "depth": float(h[k])}
+    return out
 
 
 # Below this many cells a step runs its kernels on one thread: a parallel
@@ -208,6 +245,10 @@ class CsphTvd:
         self.dy = self.dx if dy is None else self._positive(dy, "dy")
         self.gravity = self._positive(gravity, "gravity")
         self.dry_depth = self._positive(dry_depth, "dry_depth")
+        low, high = DRY_DEPTH_RANGE
+        if not low <= self.dry_depth <= high:
+            raise ValueError(f"dry_depth: the depth below which velocities are desingularised must be "
+                             f"in [{low:g}, {high:g}] m, got {dry_depth!r}")
         courant = float(courant)
         if not 0.0 < courant < 1.0:
             raise ValueError(f"courant: the Courant number K must satisfy 0 < K < 1, got {courant}")
@@ -227,7 +268,10 @@ class CsphTvd:
             if closed.shape != shape:
                 raise ValueError(f"closed: expected shape {shape}, got {closed.shape}")
             closed = closed.astype(bool)
-        self.closed = closed
+        # Read-only: the work tiles, halos and budget are built on the mask, so
+        # an edit could not take effect (see the ``closed`` property).
+        closed.flags.writeable = False
+        self._closed = closed
         self.bed = _as_field(bed, shape, "bed", allow_nan=closed)
         self.depth = _as_field(depth, shape, "depth")
         if (self.depth < 0.0).any():
@@ -289,6 +333,10 @@ class CsphTvd:
         self._sources = 0.0
         self._inflow = 0.0
         self._outflow = 0.0
+        # Volume added by edits of ``depth`` from outside between steps; found
+        # by comparing this tile's volume with the one its last step left.
+        self._external = 0.0
+        self._volume_left = self._tile_volume()
 
     # ------------------------------------------------------------------ setup
     @staticmethod
@@ -335,21 +383,7 @@ class CsphTvd:
     @property
     def boundaries(self):
         """The boundary spec of each side, as given."""
-        names = {v: k for k, v in BOUNDARY_KINDS.items()}
-        out = {}
-        for k, side in enumerate(SIDES):
-            kind = self._kinds[k]
-            if kind in names:
-                out[side] = names[kind]
-            elif kind == DISCHARGE:
-                out[side] = {"discharge": self._bc_q[k]}
-            elif kind == DEPTH:
-                out[side] = {"depth": self._bc_h[k]}
-            elif kind == STAGE:
-                out[side] = {"stage": self._bc_h[k]}
-            else:
-                out[side] = {"discharge": self._bc_q[k], "depth": self._bc_h[k]}
-        return out
+        return _boundary_specs(self._kinds, self._bc_q, self._bc_h)
 
     def _allocate(self):
         ny, nx = self.shape
@@ -390,6 +424,18 @@ class CsphTvd:
 
     # ------------------------------------------------------------- properties
     @property
+    def closed(self):
+        """The mask of inactive cells (read-only: fixed at construction, since
+        the work tiles, halos and budget are built on it; a new mask needs a
+        new ``CsphTvd``)."""
+        return self._closed
+
+    @closed.setter
+    def closed(self, value):
+        raise AttributeError("closed: the mask of inactive cells is fixed at construction (the work "
+                             "tiles and halos are built on it); create a new CsphTvd with the new mask")
+
+    @property
     def stage(self):
         """Free-surface elevation ``eta = H + b`` (a buffer refreshed on access)."""
         np.add(self.depth, self.bed, out=self._stage)
@@ -420,22 +466,50 @@ class CsphTvd:
 
     def volume(self):
         """Water volume [m^3] in the active (not closed) cells."""
-        return self._global_sum(float(np.sum(self.depth, where=self._open))) * self.dx * self.dy
+        return self._global_sum(self._tile_volume())
+
+    def _tile_volume(self):
+        return float(np.sum(self.depth, where=self._open)) * self.dx * self.dy
+
+    def _book_external_edits(self):
+        """Book the volume ``depth`` gained from outside since the solver last
+        changed it (BMI ``set_value``, direct edits of ``s.depth``)."""
+        now = self._tile_volume()
+        self._external += now - self._volume_left
+        self._volume_left = now
+
+    def book_boundary_exchange(self, inflow, outflow):
+        """Book volume [m^3] a caller has just moved in and out through the
+        domain's boundary by editing ``depth`` (a Landlab component resetting
+        its held cells): it counts as boundary in- and outflow, not as an
+        external edit. Call it right after the edit."""
+        self._inflow += float(inflow)
+        self._outflow += float(outflow)
+        self._volume_left = self._tile_volume()
 
     @property
     def mass_balance(self):
-        """Cumulative volume budget [m^3] since construction."""
+        """Cumulative volume budget [m^3] since construction.
+
+        ``storage = initial + sources + boundary_inflow - boundary_outflow +
+        external_edits`` to round-off, where ``external_edits`` is the net
+        volume that edits of ``depth`` from outside the solver added between
+        steps (BMI ``set_value``, ``s.depth[...] = ...``); ``closure_error``
+        is the residual over the largest term.
+        """
+        self._book_external_edits()
         storage = self.volume()
-        sources, inflow, outflow = (float(v) for v in self._global_sum(
-            np.array([self._sources, self._inflow, self._outflow])))
-        residual = storage - self._initial_volume - sources - inflow + outflow
-        scale = max(self._initial_volume, abs(sources), inflow, outflow, storage)
+        sources, inflow, outflow, external = (float(v) for v in self._global_sum(
+            np.array([self._sources, self._inflow, self._outflow, self._external])))
+        residual = storage - self._initial_volume - sources - inflow + outflow - external
+        scale = max(self._initial_volume, abs(sources), inflow, outflow, abs(external), storage)
         return {
             "storage": storage,
             "initial": self._initial_volume,
             "sources": sources,
             "boundary_inflow": inflow,
             "boundary_outflow": outflow,
+            "external_edits": external,
             "closure_error": abs(residual) / scale if scale > 0.0 else 0.0,
         }
 
@@ -542,6 +616,7 @@ class CsphTvd:
         return _single_thread() if small else nullcontext()
 
     def _step(self, max_dt, until):
+        self._book_external_edits()
         self._load()
         tau = self._stable_dt()
         if max_dt is not None:
@@ -618,6 +693,7 @@ class CsphTvd:
         self._sources += applied_source
         self._inflow += inflow
         self._outflow += outflow
+        self._volume_left = self._tile_volume()
         self.last_dt = tau
         self.n_steps += 1
 
@@ -658,3 +734,129 @@ class CsphTvd:
             self.step(until=t)
             n += 1
         return n
+
+    # ------------------------------------------------------------ checkpoint
+    def _whole(self, *arrays):
+        """Whole-grid arrays of per-cell arrays of this tile (a decomposed run
+        gathers them on its root and returns ``None`` elsewhere)."""
+        return arrays
+
+    def _checkpoint_arrays(self):
+        """The arrays of a checkpoint of this run (``None`` off the root of a
+        decomposed run); collective."""
+        names = _CHECKPOINT_FIELDS + (("chezy",) if self._fric_kind == FRICTION_CHEZY else ())
+        self._book_external_edits()
+        budget = self._global_sum(np.array([self._sources, self._inflow, self._outflow,
+                                            self._external]))
+        fields = self._whole(*(getattr(self, name) for name in names))
+        if fields is None:
+            return None
+        shape = fields[0].shape
+        meta = dict(format=CHECKPOINT_FORMAT, version=CHECKPOINT_VERSION, shape=list(shape),
+                    dx=self.dx, dy=self.dy, courant=self.courant, limiter=self.limiter,
+                    riemann=self.riemann, gravity=self.gravity, coriolis=self.coriolis,
+                    viscosity=self.viscosity, dry_depth=self.dry_depth,
+                    friction=_FRICTION_NAMES[self._fric_kind])
+        arrays = dict(zip(names, fields))
+        arrays.update(
+            meta=np.array(json.dumps(meta)),
+            boundary_kinds=self._kinds.copy(), boundary_q=self._bc_q.copy(),
+            boundary_h=self._bc_h.copy(),
+            clock=np.array([self.time, self.last_dt]), n_steps=np.array(self.n_steps),
+            budget=np.concatenate([[self._initial_volume], budget]))
+        return arrays
+
+    def save(self, path, *, extra=None):
+        """Write a restart file of the run: state, bed, closed mask, inputs,
+        friction, wind stress, boundary specs, options, clock and budget.
+
+        The file is a numpy ``.npz`` archive of named arrays (read without
+        pickles) with a JSON ``meta`` entry holding the format tag, the
+        version (:data:`CHECKPOINT_VERSION`), the grid shape and the options.
+        It is written to a temporary file and renamed, so an interrupted save
+        leaves the previous file whole. ``extra`` maps names to arrays a caller
+        keeps with the run (read back with :func:`read_checkpoint_extra`).
+        :meth:`load` continues the run bit for bit. Collective in a decomposed
+        run (the root rank writes the whole grid).
+        """
+        arrays = self._checkpoint_arrays()
+        if arrays is None:
+            return
+        for name, value in (extra or {}).items():
+            arrays[_EXTRA_PREFIX + name] = np.asarray(value)
+        path = Path(path)
+        partial = path.with_name(path.name + ".partial")
+        with open(partial, "wb") as stream:
+            np.savez(stream, **arrays)
+        os.replace(partial, path)
+
+    @classmethod
+    def load(cls, path):
+        """The run saved by :meth:`save` in ``path``, ready to continue: its
+        steps are bit for bit those the saved run would have taken.
+
+        Raises ``ValueError`` naming the file for a file that is not a
+        checkpoint of this format, is of another version, or is inconsistent
+        (arrays of other shapes than the grid's).
+        """
+        arrays, meta = _read_checkpoint(path)
+        friction = meta["friction"]
+        fields = {name: arrays[name] for name in _CHECKPOINT_FIELDS}
+        solver = cls(
+            fields["bed"], meta["dx"], meta["dy"], depth=fields["depth"], hu=fields["hu"],
+            hv=fields["hv"], closed=fields["closed"],
+            boundaries=_boundary_specs(arrays["boundary_kinds"], arrays["boundary_q"],
+                                       arrays["boundary_h"]),
+            courant=meta["courant"], limiter=meta["limiter"], riemann=meta["riemann"],
+            gravity=meta["gravity"], coriolis=meta["coriolis"], viscosity=meta["viscosity"],
+            dry_depth=meta["dry_depth"],
+            manning_n=fields["manning_n"] if friction == "manning" else None,
+            chezy=arrays["chezy"] if friction == "chezy" else None)
+        # in place, bit for bit (the constructor zeroes the closed cells)
+        for name in _CHECKPOINT_FIELDS:
+            if name != "closed":
+                getattr(solver, name)[...] = fields[name]
+        solver.time, solver.last_dt = (float(v) for v in arrays["clock"])
+        solver.n_steps = int(arrays["n_steps"])
+        (solver._initial_volume, solver._sources, solver._inflow, solver._outflow,
+         solver._external) = (float(v) for v in arrays["budget"])
+        solver._volume_left = solver._tile_volume()
+        return solver
+
+
+def read_checkpoint_extra(path):
+    """The ``extra`` arrays saved with a checkpoint (``CsphTvd.save``), by name."""
+    arrays, _ = _read_checkpoint(path)
+    return {name[len(_EXTRA_PREFIX):]: value for name, value in arrays.items()
+            if name.startswith(_EXTRA_PREFIX)}
+
+
+def _read_checkpoint(path):
+    """The arrays and the metadata of a checkpoint, checked."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            arrays = {name: archive[name] for name in archive.files}
+    except FileNotFoundError:
+        raise FileNotFoundError(f"no such checkpoint file: {path}") from None
+    except (OSError, ValueError, EOFError) as error:
+        raise ValueError(f"{path}: not a bmi_cspk checkpoint (not a readable .npz archive: {error})") from None
+    try:
+        meta = json.loads(str(arrays["meta"]))
+        tag, version = meta["format"], meta["version"]
+    except (KeyError, TypeError, ValueError):
+        raise ValueError(f"{path}: not a bmi_cspk checkpoint (no format tag)") from None
+    if tag != CHECKPOINT_FORMAT:
+        raise ValueError(f"{path}: not a bmi_cspk checkpoint (format {tag!r})")
+    if version != CHECKPOINT_VERSION:
+        raise ValueError(f"{path}: checkpoint version {version!r}; this bmi_cspk reads version "
+                         f"{CHECKPOINT_VERSION} only")
+    shape = tuple(meta["shape"])
+    names = _CHECKPOINT_FIELDS + (("chezy",) if meta["friction"] == "chezy" else ())
+    sizes = {"boundary_kinds": (4,), "boundary_q": (4,), "boundary_h": (4,), "clock": (2,),
+             "n_steps": (), "budget": (5,), **dict.fromkeys(names, shape)}
+    for name, expected in sizes.items():
+        if name not in arrays or arrays[name].shape != expected:
+            got = arrays[name].shape if name in arrays else "missing"
+            raise ValueError(f"{path}: damaged checkpoint: {name} is {got}, expected shape {expected}")
+    return arrays, meta

@@ -95,6 +95,27 @@ class FloodMaps:
         self.time = time
         self.updates += 1
 
+    # the accumulators a restart file keeps (``state``, ``restore``)
+    _STATE = ("_max_depth", "_max_speed", "_hazard", "_final_depth", "_arrival")
+
+    def state(self) -> dict[str, np.ndarray]:
+        """The accumulated maps and the update count and time, as arrays by
+        name: what :meth:`restore` needs to continue bit for bit."""
+        state = {name.lstrip("_"): getattr(self, name).copy() for name in self._STATE}
+        state["clock"] = np.array([self.updates, self.time])
+        return state
+
+    def restore(self, state) -> None:
+        """Continue from a :meth:`state` of maps of the same shape."""
+        for name in self._STATE:
+            value = np.asarray(state[name.lstrip("_")])
+            if value.shape != self.shape:
+                raise ValueError(f"flood map {name.lstrip('_')} has shape {value.shape}, "
+                                 f"expected {self.shape}")
+            getattr(self, name)[...] = value
+        updates, time = state["clock"]
+        self.updates, self.time = int(updates), float(time)
+
     max_depth = property(lambda self: _read_only(self._max_depth), doc="maximum depth [m]")
     max_speed = property(lambda self: _read_only(self._max_speed), doc="maximum speed [m/s]")
     hazard = property(lambda self: _read_only(self._hazard), doc="max of depth x speed [m^2/s]")
