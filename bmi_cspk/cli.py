@@ -2,7 +2,8 @@
 
 Commands::
 
-    cspk run CONFIG.yaml            a simulation described by a YAML config
+    cspk run CONFIG.yaml [--resume CHECKPOINT.npz]
+                                    a simulation described by a YAML config
     cspk demo [--output DIR] [--quick]
                                     the embedded demo: a circular dam collapsing on a
                                     synthetic floodplain (see :mod:`bmi_cspk.demo`)
@@ -65,12 +66,35 @@ here) and three more:
     * ``wet_threshold``: depth (m) above which a cell counts as flooded for
       ``arrival_time`` (default 0.01).
 
+    * ``checkpoint``: ``{interval: 3600, keep: 2}`` writes restart files
+      ``<path stem>_checkpoint_<record>.npz`` beside the NetCDF file (see
+      below); ``interval`` is in model seconds (> 0, required), ``keep`` the
+      number of newest files kept (default 2). Checkpoints are taken at output
+      records, so they do not change the steps: at the first record at least
+      ``interval`` after the previous checkpoint (none at ``end_time``).
+
     The volume budget at each record goes to ``<path stem>_budget.csv``.
 ``reproject``
     ``utm`` warps a DEM in geographic degrees (or in another CRS) to the
     WGS 84 UTM zone of its centre (see :func:`bmi_cspk.io.read_dem`).
     Raster fields (``initial``, ``manning_n``, ``rain``) must already be on
     the model grid.
+
+Hot start
+---------
+``cspk run CONFIG --resume FILE`` continues a run from one of its checkpoints
+(:meth:`bmi_cspk.core.solver.CsphTvd.save` with the run's own arrays as
+extras): the solver (state, bed, inputs, options, clock, budget) comes from
+the file, the config gives the rain, the outputs and ``end_time`` (which may
+be later than before). The flood-map accumulators, the budget rows, the
+record position and the rain forcing are restored, and the NetCDF file's
+records up to the checkpoint are kept (copied into the new file), so every
+output equals that of the uninterrupted run bit for bit. The config's grid
+must have the checkpoint's shape and its record times up to the checkpoint
+must be the checkpoint's. Under ``mpiexec`` the root rank reads the file
+and the tiles take over the whole-grid state; a checkpoint holds the whole
+grid whatever the number of ranks that wrote it, so a run may resume on
+another number of ranks (or serially).
 """
 
 from __future__ import annotations
@@ -79,6 +103,8 @@ import argparse
 import contextlib
 import logging
 import math
+import os
+import re
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -98,13 +124,14 @@ from bmi_cspk.config import (
     load_config,
     load_domain,
 )
-from bmi_cspk.core.solver import landing_step
+from bmi_cspk.core.solver import CsphTvd, landing_step, read_checkpoint_extra
 from bmi_cspk.io import DEM, FloodMaps, NetCDFWriter, write_geotiff
 from bmi_cspk.io.maps import MAPS
 from bmi_cspk.parallel.launch import mpi_world_size
 
 __all__ = [
     "EXTRA_KEYS",
+    "CheckpointSpec",
     "OutputSpec",
     "RainSpec",
     "RunSummary",
@@ -120,7 +147,8 @@ __all__ = [
 RAIN_UNITS = {"m/s": 1.0, "mm/s": 1.0e-3, "mm/h": 1.0e-3 / 3600.0}
 RAIN_INTERPOLATIONS = ("step", "linear")
 RAIN_KEYS = ("rate", "raster", "times", "rates", "units", "interpolation")
-OUTPUT_KEYS = ("path", "interval", "maps", "wet_threshold")
+OUTPUT_KEYS = ("path", "interval", "maps", "wet_threshold", "checkpoint")
+CHECKPOINT_KEYS = ("interval", "keep")
 #: Columns of the volume budget (``Simulation.budget``, ``*_budget.csv``), all m3 but the last.
 BUDGET_COLUMNS = ("time_s", "storage_m3", "sources_m3", "boundary_inflow_m3",
                   "boundary_outflow_m3", "closure_error")
@@ -223,15 +251,25 @@ def _number_list(value: Any, key: str) -> tuple[float, ...]:
 
 
 @dataclass(frozen=True)
+class CheckpointSpec:
+    """Restart files: one at the first output record at least ``interval``
+    model seconds after the previous one; the ``keep`` newest are kept."""
+
+    interval: float
+    keep: int = 2
+
+
+@dataclass(frozen=True)
 class OutputSpec:
     """Outputs of a run: NetCDF ``path`` and record ``interval`` [s] (None:
-    the defaults of :func:`run_config`), the flood ``maps`` to write and the
-    ``wet_threshold`` [m] of the arrival time."""
+    the defaults of :func:`run_config`), the flood ``maps`` to write, the
+    ``wet_threshold`` [m] of the arrival time and the ``checkpoint`` files."""
 
     path: Path | None = None
     interval: float | None = None
     maps: tuple[str, ...] = tuple(MAPS)
     wet_threshold: float = 0.01
+    checkpoint: CheckpointSpec | None = None
 
 
 def parse_output(value: Any, key: str, base_dir: Path) -> OutputSpec:
@@ -260,7 +298,20 @@ def parse_output(value: Any, key: str, base_dir: Path) -> OutputSpec:
     if "wet_threshold" in value:
         spec["wet_threshold"] = as_number(value["wet_threshold"], f"{key}.wet_threshold",
                                           minimum=0.0)
+    if "checkpoint" in value:
+        spec["checkpoint"] = _parse_checkpoint(value["checkpoint"], f"{key}.checkpoint")
     return OutputSpec(**spec)
+
+
+def _parse_checkpoint(value: Any, key: str) -> CheckpointSpec:
+    check_keys(value, CHECKPOINT_KEYS, key)
+    if "interval" not in value:
+        raise ValueError(f"{key}.interval is required: model seconds between restart files")
+    interval = as_number(value["interval"], f"{key}.interval", minimum=0.0, strict=True)
+    keep = value.get("keep", CheckpointSpec.keep)
+    if isinstance(keep, bool) or not isinstance(keep, int) or keep < 1:
+        raise ValueError(f"{key}.keep must be a whole number of files >= 1; got {keep!r}")
+    return CheckpointSpec(interval, keep)
 
 
 def parse_reproject(value: Any, key: str, base_dir: Path) -> str | None:
@@ -447,28 +498,34 @@ class Simulation:
         self.maps.update(s.time, s.depth, u, v)
 
     def run(self, *, writer: NetCDFWriter | None = None, progress: bool | None = None,
-            on_output: Callable[[Simulation, float], None] | None = None) -> RunSummary:
+            on_output: Callable[[Simulation, float], None] | None = None,
+            checkpoints: Checkpoints | None = None) -> RunSummary:
         """Run to ``end_time``; returns the :class:`RunSummary`.
 
         ``progress``: True shows a progress bar on stderr, None shows it only
         when stderr is a terminal, False never. ``on_output(simulation, t)``
-        is called at each record time ``t``.
+        is called at each record time ``t``; ``checkpoints`` is given each
+        record. A restored simulation (:meth:`restore`) goes on from the
+        record after its checkpoint.
         """
         from tqdm import tqdm
 
         s = self.solver
         start_steps, start = s.n_steps, time.perf_counter()
-        u, v = self.velocity()
-        self.maps.update(s.time, s.depth, u, v)
-        self._record(self.output_times[0], writer, on_output)
+        if not self._budget_rows:
+            u, v = self.velocity()
+            self.maps.update(s.time, s.depth, u, v)
+            self._record(self.output_times[0], writer, on_output)
         disable = {True: False, None: None, False: True}[progress]  # None: only on a terminal
         disable = disable if self.is_root else True
         bar = tqdm(total=self.end_time, disable=disable, unit="s",
                    bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s simulated "
                               "[{elapsed}<{remaining}{postfix}]", leave=False)
         refreshed, first_step = -math.inf, None
+        bar.update(s.time)
         with bar:
-            for target in self.output_times[1:]:
+            for index in range(len(self._budget_rows), len(self.output_times)):
+                target = self.output_times[index]
                 while not _reached(s.time, target):
                     begun = time.perf_counter()
                     self._step(target)
@@ -482,6 +539,8 @@ class Simulation:
                             f"steps={s.n_steps - start_steps}, dt={s.last_dt:.3g} s, "
                             f"volume error={s.mass_balance['closure_error']:.1e}", refresh=False)
                 self._record(target, writer, on_output)
+                if checkpoints is not None:
+                    checkpoints.record_taken(self, index)
         wall = time.perf_counter() - start
         max_depth = self.whole(self.maps.max_depth)
         mass_balance = s.mass_balance
@@ -496,6 +555,57 @@ class Simulation:
             first_step_s=first_step or 0.0,
             mass_balance=mass_balance, max_depth=float(depth[j, i]),
             max_depth_at=(float(self.domain.x[i]), float(self.domain.y[j])))
+
+    def checkpoint_extra(self) -> dict[str, np.ndarray] | None:
+        """What a restart file keeps of the simulation besides the solver: the
+        flood-map accumulators (whole grid), the budget rows, the record times
+        so far and the forcing's position. Collective; ``None`` off the root."""
+        maps = self.maps.state()
+        clock = maps.pop("clock")
+        whole = self.whole(*maps.values())
+        if not self.is_root:
+            return None
+        extra = {f"map.{name}": array for name, array in zip(maps, whole)}
+        applied = self.rain._applied if self.rain is not None else None
+        extra.update({
+            "map.clock": clock, "budget_rows": self.budget,
+            "record_times": np.array(self.output_times[:len(self._budget_rows)]),
+            "run": np.array([*self._dt_range, float(self._cfl_known),
+                             math.nan if applied is None else applied]),
+        })
+        return extra
+
+    def restore(self, extra: Mapping[str, np.ndarray] | None) -> None:
+        """Continue from the ``extra`` arrays of a restart file
+        (:meth:`checkpoint_extra`; given on the root rank of a decomposed run,
+        ``None`` elsewhere). Collective; the solver is the checkpoint's."""
+        error = ValueError
+        small = None if extra is None else {k: v for k, v in extra.items() if not k.startswith("map.")}
+        if self.tiled:
+            from bmi_cspk.parallel.solver import CollectiveValueError
+
+            error = CollectiveValueError
+            small = self.solver.comm.bcast(small, root=self.solver.root)
+        times = small["record_times"]
+        done = len(times)
+        if done > len(self.output_times) or not np.array_equal(times, self.output_times[:done]):
+            raise error(f"the checkpoint's record times ({done} from {times[0]:g} to {times[-1]:g} s) "
+                        "are not this config's (output.interval and end_time must give the same "
+                        "records up to the checkpoint)")
+        self._budget_rows = [list(row) for row in small["budget_rows"]]
+        dt_min, dt_max, cfl_known, applied = (float(v) for v in small["run"])
+        self._dt_range = [dt_min, dt_max]
+        self._cfl_known = bool(cfl_known)
+        if self.rain is not None:
+            self.rain._applied = None if math.isnan(applied) else applied
+        state = {}
+        for name in self.maps.state():
+            value = None if extra is None else extra[f"map.{name}"]
+            if self.tiled:
+                value = (self.solver.comm.bcast(value, root=self.solver.root) if name == "clock"
+                         else self.solver.scatter(value))
+            state[name] = value
+        self.maps.restore(state)
 
     def write_maps(self, directory: Path, prefix: str, names: Sequence[str]) -> list[Path]:
         """Write the flood maps ``names`` as ``<directory>/<prefix><name>.tif``."""
@@ -513,49 +623,180 @@ class Simulation:
         return path
 
 
+class Checkpoints:
+    """Writes a run's restart files ``<directory>/<stem>_checkpoint_<record>.npz``
+    at its output records (see ``output.checkpoint``) and keeps the newest.
+
+    ``last_time`` is the time of the previous checkpoint (the start, or the
+    checkpoint resumed from); ``existing`` the files of the run so far, oldest
+    first, counted among those kept.
+    """
+
+    def __init__(self, spec: CheckpointSpec, directory: Path, stem: str, *,
+                 last_time: float = 0.0, existing: Sequence[Path] = ()):
+        self.spec = spec
+        self.directory, self.stem = directory, stem
+        self._last_time = last_time
+        self.files = list(existing)
+
+    def path(self, record: int) -> Path:
+        """The file of the checkpoint taken at record ``record``."""
+        return self.directory / f"{self.stem}_checkpoint_{record:06d}.npz"
+
+    def of_run(self, records: int) -> list[Path]:
+        """The checkpoint files in the directory taken before record
+        ``records``, oldest first."""
+        pattern = re.compile(re.escape(self.stem) + r"_checkpoint_(\d{6})\.npz")
+        found = {}
+        for path in self.directory.glob(f"{self.stem}_checkpoint_*.npz"):
+            match = pattern.fullmatch(path.name)
+            if match and int(match.group(1)) < records:
+                found[int(match.group(1))] = path
+        return [found[k] for k in sorted(found)]
+
+    def record_taken(self, simulation: Simulation, record: int) -> None:
+        """Write a checkpoint after record ``record`` if one is due. Collective."""
+        t = simulation.output_times[record]
+        if record == len(simulation.output_times) - 1 or not _reached(t, self._last_time
+                                                                      + self.spec.interval):
+            return
+        self._last_time = t
+        path = self.path(record)
+        simulation.solver.save(path, extra=simulation.checkpoint_extra())
+        if not simulation.is_root:
+            return
+        if path in self.files:
+            self.files.remove(path)
+        self.files.append(path)
+        while len(self.files) > self.spec.keep:
+            self.files.pop(0).unlink(missing_ok=True)
+
+
+#: The arrays of a restart file that ``--resume`` needs besides the solver's.
+_RUN_EXTRAS = ("record_times", "budget_rows", "run", "map.clock")
+
+
+def _run_extras(path: Path, shape: tuple[int, int], domain: DEM) -> dict[str, np.ndarray]:
+    """The run's arrays in the restart file ``path``, whose solver has grid ``shape``."""
+    if tuple(shape) != tuple(domain.shape):
+        raise ValueError(f"--resume {path}: the checkpoint's grid is {tuple(shape)} cells, the "
+                         f"config's {tuple(domain.shape)}")
+    extra = read_checkpoint_extra(path)
+    missing = [name for name in _RUN_EXTRAS if name not in extra]
+    if missing:
+        raise ValueError(f"--resume {path}: a solver's checkpoint, not one of a cspk run "
+                         f"(it lacks {', '.join(missing)})")
+    return extra
+
+
 def run_config(path: str | Path, *, progress: bool | None = None,
-               on_output: Callable[[Simulation, float], None] | None = None
-               ) -> tuple[Simulation, RunSummary]:
+               on_output: Callable[[Simulation, float], None] | None = None,
+               resume: str | Path | None = None) -> tuple[Simulation, RunSummary]:
     """Run the simulation the YAML config ``path`` describes; write its outputs.
 
     Returns the finished :class:`Simulation` and its :class:`RunSummary`
     (whose ``files`` lists what was written). ``progress`` and ``on_output``
-    are passed to :meth:`Simulation.run`.
+    are passed to :meth:`Simulation.run`. ``resume`` is a restart file of the
+    run to continue from (see "Hot start" in the module docstring).
     """
     config = load_config(path, extra_keys=EXTRA_KEYS)
     if config.end_time == sys.float_info.max:
         raise ValueError(f"{config.source}: end_time is required for a run (model time in s)")
     domain = load_domain(config, reproject=config.extra.get("reproject"))
+    resume = None if resume is None else Path(resume)
     if mpi_world_size() > 1:
-        return _run_distributed(config, domain, progress=progress, on_output=on_output)
-    solver = build_solver(config, domain)
-    return _run(config, domain, solver, progress=progress, on_output=on_output)
+        return _run_distributed(config, domain, progress=progress, on_output=on_output,
+                                resume=resume)
+    if resume is None:
+        solver, extra = build_solver(config, domain), None
+    else:
+        solver = CsphTvd.load(resume)
+        extra = _run_extras(resume, solver.shape, domain)
+    return _run(config, domain, solver, extra, resumed=resume is not None, progress=progress,
+                on_output=on_output)
 
 
-def _run_distributed(config, domain, *, progress, on_output):
+def _run_distributed(config, domain, *, progress, on_output, resume):
     """``run_config`` under ``mpiexec -n K``: one tile per rank; only the root
     rank writes files and gets a summary (``None`` elsewhere)."""
     from bmi_cspk.parallel.launch import abort_on_error, build_distributed_solver
+    from bmi_cspk.parallel.solver import CollectiveValueError, DistributedCsphTvd
 
     with abort_on_error():
-        solver = build_distributed_solver(config, domain)
-        return _run(config, domain, solver, progress=progress, on_output=on_output)
+        extra = None
+        if resume is None:
+            solver = build_distributed_solver(config, domain)
+        else:
+            solver = DistributedCsphTvd.load(resume)
+            failure = None
+            if solver.comm.rank == solver.root:
+                try:
+                    extra = _run_extras(resume, solver.global_shape, domain)
+                except ValueError as error:
+                    failure = str(error)
+            failure = solver.comm.bcast(failure, root=solver.root)
+            if failure is not None:
+                raise CollectiveValueError(failure)
+        return _run(config, domain, solver, extra, resumed=resume is not None, progress=progress,
+                    on_output=on_output)
 
 
-def _run(config, domain, solver, *, progress, on_output):
+def _keep_records(previous: Path, writer: NetCDFWriter, count: int) -> None:
+    """Copy the first ``count`` records of the NetCDF file ``previous`` into ``writer``."""
+    import netCDF4
+
+    with netCDF4.Dataset(previous) as old:
+        old.set_auto_mask(False)  # the stored values bit for bit, fill values included
+        for k in range(count):
+            writer.write(float(old["time"][k]), *(old[name][k] for name in ("depth", "stage", "u", "v")))
+
+
+def _records_in(path: Path) -> int:
+    import netCDF4
+
+    try:
+        with netCDF4.Dataset(path) as nc:
+            return len(nc["time"])
+    except (OSError, KeyError):
+        return 0
+
+
+def _run(config, domain, solver, extra, *, resumed, progress, on_output):
+    """Run ``solver``, fresh or ``resumed`` (``extra``: the run's arrays of
+    its restart file, on the root rank), and write the outputs."""
     output = config.extra.get("output", OutputSpec())
     nc_path = output.path or config.base_dir / f"{config.source.stem}.nc"
     interval = output.interval or config.end_time / 10.0
     simulation = Simulation(solver, domain, end_time=config.end_time, interval=interval,
                             rain=config.extra.get("rain"), wet_threshold=output.wet_threshold)
+    if resumed:
+        simulation.restore(extra)
+    records = len(simulation.budget)
+    stem = nc_path.stem
+    checkpoints = None
+    if output.checkpoint is not None:
+        checkpoints = Checkpoints(output.checkpoint, nc_path.parent, stem, last_time=solver.time)
+        if resumed and simulation.is_root:
+            checkpoints.files = checkpoints.of_run(records)
+    previous = None
     if simulation.is_root:
         nc_path.parent.mkdir(parents=True, exist_ok=True)
+        if resumed:
+            found = _records_in(nc_path)
+            if found < records:
+                raise ValueError(f"--resume: {nc_path} holds {found} records; the run's first "
+                                 f"{records}, up to the checkpoint, are needed to continue it")
+            previous = nc_path.with_name(nc_path.name + ".before-resume")
+            os.replace(nc_path, previous)
         writer = NetCDFWriter(nc_path, domain, config=config.source.read_text(encoding="utf-8"))
     else:
         writer = contextlib.nullcontext()
     with writer as nc:
-        summary = simulation.run(writer=nc, progress=progress, on_output=on_output)
-    stem = nc_path.stem
+        if previous is not None:
+            _keep_records(previous, nc, records)
+            previous.unlink()
+        summary = simulation.run(writer=nc, progress=progress, on_output=on_output,
+                                 checkpoints=checkpoints)
     maps = simulation.write_maps(nc_path.parent, f"{stem}_", output.maps)
     if summary is not None:
         summary.files = [nc_path, *maps,
@@ -570,7 +811,7 @@ def _print_summary(title: str, summary: RunSummary) -> None:
 
 
 def _cmd_run(args) -> int:
-    _, summary = run_config(args.config, progress=_progress(args))
+    _, summary = run_config(args.config, progress=_progress(args), resume=args.resume)
     if summary is not None:  # None on the other ranks of an MPI run
         _print_summary(f"cspk run: {args.config}", summary)
     return 0
@@ -679,6 +920,8 @@ def _parser() -> argparse.ArgumentParser:
         description="Run the simulation CONFIG describes: the BMI config keys plus rain, "
                     "output and reproject (see the README or `help(bmi_cspk.cli)`).")
     run.add_argument("config", metavar="CONFIG.yaml", help="the run configuration")
+    run.add_argument("--resume", metavar="CHECKPOINT.npz", default=None,
+                     help="continue the run from this restart file (output.checkpoint)")
     run.set_defaults(func=_cmd_run)
 
     demo = commands.add_parser(

@@ -39,8 +39,9 @@ __all__ = ["CollectiveValueError", "DistributedCsphTvd"]
 
 # Per-cell constructor arguments, cut into tiles on the root rank.
 _CELL_ARGUMENTS = ("depth", "hu", "hv", "closed", "manning_n", "chezy")
-# Writable per-cell inputs a serial solver may carry into a decomposed run.
-_INPUTS = ("source", "force_x", "force_y", "wind_stress_x", "wind_stress_y")
+# Writable per-cell inputs a serial solver may carry into a decomposed run
+# (its Manning n too: under Chezy friction it is not a constructor argument).
+_INPUTS = ("source", "force_x", "force_y", "wind_stress_x", "wind_stress_y", "manning_n")
 _OFFSETS = ((0, -1), (0, 1), (-1, 0), (1, 0))  # (dy, dx) of the tile across each side
 
 
@@ -94,7 +95,10 @@ class DistributedCsphTvd(CsphTvd):
     ``hu``, ``hv``, ``bed``, ``source``, ... are the tile's live arrays --
     with collective ``step``, ``run_until``, ``stable_dt``, ``volume`` and
     ``mass_balance`` that every rank must call alike. :meth:`gather` and
-    :meth:`scatter` move whole-grid arrays to and from ``root``.
+    :meth:`scatter` move whole-grid arrays to and from ``root``. ``save`` is
+    collective too: the tiles are gathered and ``root`` writes one restart
+    file of the whole grid, which :meth:`load` (on any number of ranks) or a
+    serial ``CsphTvd.load`` continues bit for bit.
 
     Parameters
     ----------
@@ -180,15 +184,37 @@ class DistributedCsphTvd(CsphTvd):
         clock = budget = None
         if comm.rank == root:
             clock = solver.time, solver.last_dt, solver.n_steps
-            budget = solver._initial_volume, solver._sources, solver._inflow, solver._outflow
+            solver._book_external_edits()  # edits of depth since its last step
+            budget = (solver._initial_volume, solver._sources, solver._inflow, solver._outflow,
+                      solver._external)
         tile.time, tile.last_dt, tile.n_steps = comm.bcast(clock, root=root)
-        initial, sources, inflow, outflow = comm.bcast(budget, root=root)
+        initial, *running = comm.bcast(budget, root=root)
         # The budget's running terms are summed over tiles when read: the
         # root's tile carries the serial run's.
         tile._initial_volume = initial
-        tile._sources, tile._inflow, tile._outflow = (
-            (sources, inflow, outflow) if comm.rank == root else (0.0, 0.0, 0.0))
+        tile._sources, tile._inflow, tile._outflow, tile._external = (
+            running if comm.rank == root else (0.0, 0.0, 0.0, 0.0))
         return tile
+
+    @classmethod
+    def load(cls, path, *, comm=None, layout=None, root=0):
+        """The run saved in the restart file ``path`` (by a serial or a
+        decomposed run, on any number of ranks: it holds the whole grid),
+        decomposed over ``comm``. Collective: ``root`` reads the file; an
+        error there is raised on every rank as a :class:`CollectiveValueError`.
+        The steps that follow are bit for bit those of the saved run.
+        """
+        comm = MPI.COMM_WORLD if comm is None else comm
+        serial = failure = None
+        if comm.rank == root:
+            try:
+                serial = CsphTvd.load(path)
+            except (ValueError, FileNotFoundError) as error:
+                failure = str(error)
+        failure = comm.bcast(failure, root=root)
+        if failure is not None:
+            raise CollectiveValueError(failure)
+        return cls.from_solver(serial, comm=comm, layout=layout, root=root)
 
     # ------------------------------------------------------------- agreement
     def _agree(self, error):
@@ -220,6 +246,9 @@ class DistributedCsphTvd(CsphTvd):
 
     def _report_bad_inputs(self):
         self._checked(super()._report_bad_inputs)
+
+    def _whole(self, *arrays):
+        return self.gather(*arrays)
 
     # ------------------------------------------------------------------ halo
     def _allocate(self):
