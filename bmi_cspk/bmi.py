@@ -190,18 +190,22 @@ def _flat_view(array: np.ndarray) -> np.ndarray:
 
 
 def _fill(dest: np.ndarray, values, what: str) -> np.ndarray:
-    """Copy ``values`` into the caller's buffer ``dest`` and return ``dest``;
-    a buffer that cannot hold every float64 exactly (an int32 or float32
-    one would truncate or round silently) is refused."""
+    """Copy ``values`` into the caller's buffer ``dest`` and return ``dest``."""
+    values = np.asarray(values)
+    if dest.size != values.size:
+        raise ValueError(f"{what} needs a buffer of {values.size} items; got {dest.size}")
+    dest[...] = values.reshape(dest.shape)
+    return dest
+
+
+def _value_buffer(dest, what: str) -> np.ndarray:
+    """``dest`` if it can take a variable's float64 values exactly; an int32
+    or float32 buffer would truncate or round them silently."""
     if not isinstance(dest, np.ndarray):
         raise TypeError(f"{what} needs a numpy array buffer of dtype float64; got {type(dest).__name__}")
     if not np.can_cast(np.float64, dest.dtype, casting="safe"):
         raise TypeError(f"{what} needs a buffer of dtype float64 (the variable's type); a {dest.dtype} "
                         "buffer cannot hold its values exactly")
-    values = np.asarray(values)
-    if dest.size != values.size:
-        raise ValueError(f"{what} needs a buffer of {values.size} items; got {dest.size}")
-    dest[...] = values.reshape(dest.shape)
     return dest
 
 
@@ -334,7 +338,8 @@ class BmiCsphTvd(Bmi):
     # -- getters and setters --------------------------------------------
     def get_value(self, name: str, dest: np.ndarray) -> np.ndarray:
         """Copy variable ``name`` into ``dest`` (ny * nx items) and return it."""
-        return _fill(dest, self._array(name), f"get_value({name!r})")
+        what = f"get_value({name!r})"
+        return _fill(_value_buffer(dest, what), self._array(name), what)
 
     def get_value_ptr(self, name: str) -> np.ndarray:
         """The live flat view of variable ``name`` (see the module docstring)."""
@@ -343,7 +348,8 @@ class BmiCsphTvd(Bmi):
     def get_value_at_indices(self, name: str, dest: np.ndarray, inds: np.ndarray) -> np.ndarray:
         """Copy variable ``name`` at the flat indices ``inds`` into ``dest``."""
         array = self._array(name)
-        return _fill(dest, array[self._indices(inds)], f"get_value_at_indices({name!r})")
+        what = f"get_value_at_indices({name!r})"
+        return _fill(_value_buffer(dest, what), array[self._indices(inds)], what)
 
     def set_value(self, name: str, src: np.ndarray) -> None:
         """Set every value of ``name`` from ``src`` (ny * nx items, flat C order)."""

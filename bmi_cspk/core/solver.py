@@ -497,6 +497,7 @@ class CsphTvd:
         steps (BMI ``set_value``, ``s.depth[...] = ...``); ``closure_error``
         is the residual over the largest term.
         """
+        self._shape_guard()
         self._book_external_edits()
         storage = self.volume()
         sources, inflow, outflow, external = (float(v) for v in self._global_sum(
@@ -540,6 +541,7 @@ class CsphTvd:
     # ------------------------------------------------------------------ steps
     def _load(self):
         self._shape_guard()
+        self._book_external_edits()
         stages.load_tile(self.depth, self.hu, self.hv, self.bed, self._closed_u8, self.dx, self.dy,
                          self.gravity, self.dry_depth, self._h0, self._hu0, self._hv0, self._bp,
                          self._u0, self._v0, self._bad, self._row_rate)
@@ -616,7 +618,6 @@ class CsphTvd:
         return _single_thread() if small else nullcontext()
 
     def _step(self, max_dt, until):
-        self._book_external_edits()
         self._load()
         tau = self._stable_dt()
         if max_dt is not None:
