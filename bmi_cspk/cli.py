@@ -132,6 +132,7 @@ from bmi_cspk.parallel.launch import mpi_world_size
 __all__ = [
     "EXTRA_KEYS",
     "CheckpointSpec",
+    "Checkpoints",
     "OutputSpec",
     "RainSpec",
     "RunSummary",
@@ -782,12 +783,16 @@ def _run(config, domain, solver, extra, *, resumed, progress, on_output):
     if simulation.is_root:
         nc_path.parent.mkdir(parents=True, exist_ok=True)
         if resumed:
-            found = _records_in(nc_path)
-            if found < records:
-                raise ValueError(f"--resume: {nc_path} holds {found} records; the run's first "
-                                 f"{records}, up to the checkpoint, are needed to continue it")
+            # the records so far move aside while the file is rewritten (one
+            # left there by a resume that failed holds them still)
             previous = nc_path.with_name(nc_path.name + ".before-resume")
-            os.replace(nc_path, previous)
+            source = previous if previous.exists() else nc_path
+            found = _records_in(source)
+            if found < records:
+                raise ValueError(f"--resume: {source} holds {found} records; the run's first "
+                                 f"{records}, up to the checkpoint, are needed to continue it")
+            if source == nc_path:
+                os.replace(nc_path, previous)
         writer = NetCDFWriter(nc_path, domain, config=config.source.read_text(encoding="utf-8"))
     else:
         writer = contextlib.nullcontext()

@@ -252,6 +252,11 @@ def test_resume_refuses_a_checkpoint_of_another_run(tmp_path, capsys):
     assert main(["run", str(config), "--resume", str(solver_only)]) == 2
     assert "a solver's checkpoint, not one of a cspk run" in capsys.readouterr().err
 
+    (config.parent / "out" / "run.nc").unlink()
+    assert main(["run", str(config), "--resume", str(checkpoint)]) == 2
+    assert "run.nc holds 0 records; the run's first 3, up to the checkpoint, are needed" in (
+        capsys.readouterr().err)
+
 
 # -------------------------------------------------------------------- MPI
 def _mpiexec():
