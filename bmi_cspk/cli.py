@@ -629,22 +629,22 @@ class Checkpoints:
     at its output records (see ``output.checkpoint``) and keeps the newest.
 
     ``last_time`` is the time of the previous checkpoint (the start, or the
-    checkpoint resumed from); ``existing`` the files of the run so far, oldest
-    first, counted among those kept.
+    checkpoint resumed from). A run resumed after ``resumed_records`` records
+    counts the files of its first part among those kept.
     """
 
     def __init__(self, spec: CheckpointSpec, directory: Path, stem: str, *,
-                 last_time: float = 0.0, existing: Sequence[Path] = ()):
+                 last_time: float = 0.0, resumed_records: int = 0):
         self.spec = spec
         self.directory, self.stem = directory, stem
         self._last_time = last_time
-        self.files = list(existing)
+        self.files = self._taken_before(resumed_records) if resumed_records else []
 
     def path(self, record: int) -> Path:
         """The file of the checkpoint taken at record ``record``."""
         return self.directory / f"{self.stem}_checkpoint_{record:06d}.npz"
 
-    def of_run(self, records: int) -> list[Path]:
+    def _taken_before(self, records: int) -> list[Path]:
         """The checkpoint files in the directory taken before record
         ``records``, oldest first."""
         pattern = re.compile(re.escape(self.stem) + r"_checkpoint_(\d{6})\.npz")
@@ -776,9 +776,8 @@ def _run(config, domain, solver, extra, *, resumed, progress, on_output):
     stem = nc_path.stem
     checkpoints = None
     if output.checkpoint is not None:
-        checkpoints = Checkpoints(output.checkpoint, nc_path.parent, stem, last_time=solver.time)
-        if resumed and simulation.is_root:
-            checkpoints.files = checkpoints.of_run(records)
+        checkpoints = Checkpoints(output.checkpoint, nc_path.parent, stem, last_time=solver.time,
+                                  resumed_records=records if resumed else 0)
     previous = None
     if simulation.is_root:
         nc_path.parent.mkdir(parents=True, exist_ok=True)

@@ -203,8 +203,9 @@ def test_cspk_run_stopped_and_resumed_writes_the_outputs_of_the_run_that_never_s
     for name, values in expected_maps.items():
         assert np.array_equal(maps[name], values, equal_nan=True), name
     assert budget == expected_budget
-    assert sorted(p.name for p in (whole.parent / "out").glob("*.npz")) == [
-        "run_checkpoint_000002.npz", "run_checkpoint_000004.npz"]
+    for folder in (whole.parent, stopped.parent):
+        assert sorted(p.name for p in (folder / "out").glob("*.npz")) == [
+            "run_checkpoint_000002.npz", "run_checkpoint_000004.npz"]
     assert not list(out.glob("*.before-resume"))
 
 
@@ -214,6 +215,18 @@ def test_checkpoints_keep_the_newest(tmp_path):
     # a checkpoint after every record but the first and the last (t = 12)
     assert sorted(p.name for p in (config.parent / "out").glob("*.npz")) == [
         "run_checkpoint_000003.npz", "run_checkpoint_000004.npz", "run_checkpoint_000005.npz"]
+
+
+def test_a_resumed_run_keeps_the_newest_of_both_parts(tmp_path):
+    config = _case(tmp_path / "run", every=2.0, keep=2)
+    out = config.parent / "out"
+    with pytest.raises(_Stop):
+        cli.run_config(config, progress=False, on_output=_stop_at(10.0))
+    assert sorted(p.name for p in out.glob("*.npz")) == ["run_checkpoint_000003.npz",
+                                                          "run_checkpoint_000004.npz"]
+    assert main(["-q", "run", str(config), "--resume", str(out / "run_checkpoint_000004.npz")]) == 0
+    assert sorted(p.name for p in out.glob("*.npz")) == ["run_checkpoint_000004.npz",
+                                                          "run_checkpoint_000005.npz"]
 
 
 @pytest.mark.parametrize("checkpoint, message", [

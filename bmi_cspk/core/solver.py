@@ -197,7 +197,8 @@ class CsphTvd:
         ``"periodic"``, ``{"discharge": q}``, ``{"depth": h}``,
         ``{"stage": eta}`` or ``{"discharge": q, "depth": h}``.
     closed : array_like of bool, optional
-        Inactive cells (NODATA, buildings); they act as walls.
+        Inactive cells (NODATA, buildings); they act as walls. Fixed at
+        construction: the attribute ``closed`` is a read-only copy.
     courant : float
         Courant number K of (26), 0 < K < 1.
     limiter : {"minmod", "vanleer", "mc", "superbee"}
@@ -212,7 +213,8 @@ class CsphTvd:
     viscosity : float
         Turbulent (eddy) viscosity nu [m^2/s].
     dry_depth : float
-        Depth below which velocities are desingularised [m].
+        Depth below which velocities are desingularised [m], in
+        ``DRY_DEPTH_RANGE`` (1e-12 to 1 m).
 
     Examples
     --------
