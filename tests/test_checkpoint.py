@@ -335,28 +335,45 @@ def test_decomposed_run_saved_and_loaded_continues_bit_for_bit(tmp_path):
             assert np.array_equal(getattr(serial, name), getattr(whole, name)), name
 
 
-@needs_mpi
-@pytest.mark.mpi
-def test_mpiexec_cspk_run_resumes_a_serial_checkpoint_with_the_serial_outputs(tmp_path):
-    whole = _case(tmp_path / "whole")
-    assert main(["-q", "run", str(whole)]) == 0
-    stopped = _case(tmp_path / "stopped")
-    with pytest.raises(_Stop):
-        cli.run_config(stopped, progress=False, on_output=_stop_at(10.0))
-    checkpoint = stopped.parent / "out" / "run_checkpoint_000004.npz"
-    cmd = [MPIEXEC, "-n", "2", sys.executable, "-m", "bmi_cspk", "--quiet", "run", str(stopped),
-           "--resume", str(checkpoint)]
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr[-4000:]
-    records, maps, budget = _outputs(stopped.parent)
-    expected_records, expected_maps, expected_budget = _outputs(whole.parent)
+def _assert_outputs_equal(folder, reference):
+    records, maps, budget = _outputs(folder)
+    expected_records, expected_maps, expected_budget = _outputs(reference)
     for name, values in expected_records.items():
         assert np.array_equal(records[name], values), name
     for name, values in expected_maps.items():
         assert np.array_equal(maps[name], values, equal_nan=True), name
-    # volume sums are reduced over ranks after the checkpoint: equal to round-off
-    rows = [np.array(text.splitlines()[1:]) for text in (budget, expected_budget)]
-    assert np.array_equal(rows[0][:5], rows[1][:5])  # the records before the checkpoint, as written
+    # volume sums of a decomposed run are reduced over ranks: equal to round-off
     values = [np.loadtxt(text.splitlines()[1:], delimiter=",") for text in (budget, expected_budget)]
     np.testing.assert_allclose(values[0][:, :5], values[1][:, :5], rtol=1e-13, atol=1e-12)
     assert values[0][:, 5].max() < 1e-13
+    return budget, expected_budget
+
+
+def _mpiexec_cspk_run(*args):
+    cmd = [MPIEXEC, "-n", "2", sys.executable, "-m", "bmi_cspk", "--quiet", "run", *map(str, args)]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-4000:]
+
+
+@needs_mpi
+@pytest.mark.mpi
+def test_checkpoints_move_between_serial_and_decomposed_runs_bit_for_bit(tmp_path):
+    whole = _case(tmp_path / "whole")
+    assert main(["-q", "run", str(whole)]) == 0
+
+    # a serial run stopped after t = 8 s, resumed under mpiexec -n 2
+    stopped = _case(tmp_path / "stopped")
+    with pytest.raises(_Stop):
+        cli.run_config(stopped, progress=False, on_output=_stop_at(10.0))
+    _mpiexec_cspk_run(stopped, "--resume", stopped.parent / "out" / "run_checkpoint_000004.npz")
+    budget, expected_budget = _assert_outputs_equal(stopped.parent, whole.parent)
+    # the records before the checkpoint are the serial run's, as it wrote them
+    assert budget.splitlines()[:6] == expected_budget.splitlines()[:6]
+
+    # the checkpoints of a decomposed run (gathered to the root) resumed serially
+    decomposed = _case(tmp_path / "decomposed")
+    _mpiexec_cspk_run(decomposed)
+    _assert_outputs_equal(decomposed.parent, whole.parent)
+    out = decomposed.parent / "out"
+    assert main(["-q", "run", str(decomposed), "--resume", str(out / "run_checkpoint_000002.npz")]) == 0
+    _assert_outputs_equal(decomposed.parent, whole.parent)
