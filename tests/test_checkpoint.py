@@ -92,6 +92,8 @@ def test_extra_arrays_come_back_by_name(tmp_path):
     extra = read_checkpoint_extra(tmp_path / "run.npz")
     assert sorted(extra) == ["count", "maxima"]
     assert np.array_equal(extra["maxima"], np.arange(6.0).reshape(2, 3)) and extra["count"] == 7
+    with pytest.raises(ValueError, match=r"extra\['names'\]: a checkpoint holds arrays of numbers"):
+        s.save(tmp_path / "run.npz", extra={"names": [{"a": 1}]})
 
 
 def _rewrite(source, target, change):
@@ -128,6 +130,9 @@ def test_load_refuses_other_files_with_the_reason(tmp_path):
     (tmp_path / "text.npz").write_text("not an archive")
     with pytest.raises(ValueError, match="text.npz: not a bmi_cspk checkpoint"):
         CsphTvd.load(tmp_path / "text.npz")
+    (tmp_path / "broken.npz").write_bytes(path.read_bytes()[:5000])  # a copy that broke off
+    with pytest.raises(ValueError, match="broken.npz: not a bmi_cspk checkpoint"):
+        CsphTvd.load(tmp_path / "broken.npz")
     with pytest.raises(FileNotFoundError, match="missing.npz"):
         CsphTvd.load(tmp_path / "missing.npz")
 

@@ -24,6 +24,7 @@ Decisions on the open points of the paper (see ``sph``, ``riemann``,
 import json
 import math
 import os
+import zipfile
 from contextlib import nullcontext
 from pathlib import Path
 
@@ -786,7 +787,11 @@ class CsphTvd:
         if arrays is None:
             return
         for name, value in (extra or {}).items():
-            arrays[_EXTRA_PREFIX + name] = np.asarray(value)
+            value = np.asarray(value)
+            if value.dtype.hasobject:
+                raise ValueError(f"extra[{name!r}]: a checkpoint holds arrays of numbers, booleans "
+                                 f"or strings, got dtype {value.dtype}")
+            arrays[_EXTRA_PREFIX + name] = value
         path = Path(path)
         partial = path.with_name(path.name + ".partial")
         with open(partial, "wb") as stream:
@@ -842,7 +847,7 @@ def _read_checkpoint(path):
             arrays = {name: archive[name] for name in archive.files}
     except FileNotFoundError:
         raise FileNotFoundError(f"no such checkpoint file: {path}") from None
-    except (OSError, ValueError, EOFError) as error:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
         raise ValueError(f"{path}: not a bmi_cspk checkpoint (not a readable .npz archive: {error})") from None
     try:
         meta = json.loads(str(arrays["meta"]))
