@@ -179,6 +179,12 @@ class CsphTvdFlow(Component):
       must be looped); the period is the whole grid, ``nx * dx`` or ``ny * dy``.
     * ``CORE``: an ordinary cell; on the perimeter, behind a wall.
 
+    A grid with no node left to carry flow (all ``CLOSED`` or ``FIXED_VALUE``,
+    as Landlab makes a grid of fewer than 3 rows or columns by default) is
+    refused. A 1-D channel of N cells is ``RasterModelGrid((3, N + 2))``: one
+    row of core nodes between two edges (Landlab itself cannot build a grid of
+    one row).
+
     The side kind of each edge (``"wall"``, ``"open"`` or ``"periodic"``) comes
     from the statuses of its non-corner, not-closed nodes; an edge that mixes
     ``FIXED_GRADIENT`` with ``CORE`` nodes, or ``LOOPED`` with anything, raises
@@ -440,14 +446,6 @@ class CsphTvdFlow(Component):
             raise TypeError(
                 f"CsphTvdFlow needs a RasterModelGrid, got {type(grid).__name__}"
             )
-        if grid.number_of_core_nodes == 0:
-            # Landlab makes every perimeter node a boundary node: a channel of
-            # one row of N cells is a grid of 3 rows and N + 2 columns.
-            raise ValueError(
-                f"CsphTvdFlow: the grid of shape {grid.shape} has no core nodes (its nodes are all "
-                "on the perimeter, which Landlab makes boundary nodes); a 1-D channel of N cells "
-                "is RasterModelGrid((3, N + 2))"
-            )
         super().__init__(grid)
         self.initialize_output_fields()
         for name in (
@@ -465,6 +463,14 @@ class CsphTvdFlow(Component):
         closed, held, sides = boundary_layout(
             self._status.reshape(self._shape), boundaries
         )
+        if not np.any(~closed & ~held):
+            # Landlab's perimeter nodes are FIXED_VALUE by default, and a grid of
+            # fewer than 3 rows or columns is all perimeter.
+            raise ValueError(
+                f"CsphTvdFlow: no node of the grid of shape {grid.shape} can carry flow: every one "
+                "is CLOSED or FIXED_VALUE (held). A 1-D channel of N cells is "
+                "RasterModelGrid((3, N + 2)), with one row of core nodes"
+            )
         self._active = ~closed.reshape(-1)
         self._held = np.flatnonzero(held)
         if chezy is not None and not (np.ndim(mannings_n) == 0 and mannings_n == 0.0):

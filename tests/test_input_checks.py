@@ -3,7 +3,7 @@ outside the solver are booked in its budget (issue 12, defect 7)."""
 
 import numpy as np
 import pytest
-from landlab import RasterModelGrid
+from landlab import NodeStatus, RasterModelGrid
 
 from bmi_cspk import BmiCsphTvd
 from bmi_cspk.bmi import DEPTH
@@ -174,7 +174,21 @@ def test_a_channel_of_one_row_of_core_nodes_runs_as_a_1d_channel():
 
 
 @pytest.mark.parametrize("shape", [(2, 5), (5, 2), (2, 2)])
-def test_a_grid_without_core_nodes_is_refused_naming_its_shape(shape):
-    with pytest.raises(ValueError, match=rf"the grid of shape \({shape[0]}, {shape[1]}\) has no core "
-                                         r"nodes.*RasterModelGrid\(\(3, N \+ 2\)\)"):
-        CsphTvdFlow(_grid(shape))
+def test_a_grid_without_a_node_to_carry_flow_is_refused_naming_its_shape(shape):
+    with pytest.raises(ValueError, match=rf"no node of the grid of shape \({shape[0]}, {shape[1]}\) "
+                                         r"can carry flow.*RasterModelGrid\(\(3, N \+ 2\)\)"):
+        CsphTvdFlow(_grid(shape))  # Landlab's default perimeter: every node held
+    grid = _grid((4, 5))
+    grid.set_closed_boundaries_at_grid_edges(True, True, True, True)
+    grid.status_at_node[grid.core_nodes] = NodeStatus.CLOSED
+    with pytest.raises(ValueError, match=r"no node of the grid of shape \(4, 5\) can carry flow"):
+        CsphTvdFlow(grid)
+
+
+def test_a_grid_of_two_rows_with_open_edges_runs():
+    grid = _grid((2, 6))
+    grid.status_at_node[:] = NodeStatus.FIXED_GRADIENT  # open north and south sides
+    grid.at_node["surface_water__depth"][:] = 0.1
+    flow = CsphTvdFlow(grid)
+    flow.run_one_step(1.0)
+    np.testing.assert_allclose(grid.at_node["surface_water__depth"], 0.1, rtol=0, atol=1e-15)
