@@ -85,11 +85,12 @@ Hot start
 ``cspk run CONFIG --resume FILE`` continues a run from one of its checkpoints
 (:meth:`bmi_cspk.core.solver.CsphTvd.save` with the run's own arrays as
 extras): the solver (state, bed, inputs, options, clock, budget) comes from
-the file, the config gives the rain, the outputs and ``end_time`` (which may
-be later than before). The flood-map accumulators, the budget rows, the
-record position and the rain forcing are restored, and the NetCDF file's
-records up to the checkpoint are kept (copied into the new file), so every
-output equals that of the uninterrupted run bit for bit. The config's grid
+the file, the config gives the rain (read at the checkpoint's time on: the
+series' position follows from the clock), the outputs and ``end_time``
+(which may be later than before). The flood-map accumulators, the budget
+rows and the record position are restored, and the NetCDF file's records up
+to the checkpoint are kept (copied into the new file), so every output
+equals that of the uninterrupted run bit for bit. The config's grid
 must have the checkpoint's shape and its record times up to the checkpoint
 must be the checkpoint's. Under ``mpiexec`` the root rank reads the file
 and the tiles take over the whole-grid state; a checkpoint holds the whole
@@ -560,26 +561,25 @@ class Simulation:
     def checkpoint_extra(self) -> dict[str, np.ndarray] | None:
         """What a restart file keeps of the simulation besides the solver: the
         flood-map accumulators (whole grid), the budget rows, the record times
-        so far and the forcing's position. Collective; ``None`` off the root."""
+        so far and the step statistics. Collective; ``None`` off the root."""
         maps = self.maps.state()
         clock = maps.pop("clock")
         whole = self.whole(*maps.values())
         if not self.is_root:
             return None
         extra = {f"map.{name}": array for name, array in zip(maps, whole)}
-        applied = self.rain._applied if self.rain is not None else None
         extra.update({
             "map.clock": clock, "budget_rows": self.budget,
             "record_times": np.array(self.output_times[:len(self._budget_rows)]),
-            "run": np.array([*self._dt_range, float(self._cfl_known),
-                             math.nan if applied is None else applied]),
+            "run": np.array([*self._dt_range, float(self._cfl_known)]),
         })
         return extra
 
     def restore(self, extra: Mapping[str, np.ndarray] | None) -> None:
         """Continue from the ``extra`` arrays of a restart file
         (:meth:`checkpoint_extra`; given on the root rank of a decomposed run,
-        ``None`` elsewhere). Collective; the solver is the checkpoint's."""
+        ``None`` elsewhere). Collective; the solver is the checkpoint's, the
+        rain this simulation's."""
         error = ValueError
         small = None if extra is None else {k: v for k, v in extra.items() if not k.startswith("map.")}
         if self.tiled:
@@ -594,11 +594,14 @@ class Simulation:
                         "are not this config's (output.interval and end_time must give the same "
                         "records up to the checkpoint)")
         self._budget_rows = [list(row) for row in small["budget_rows"]]
-        dt_min, dt_max, cfl_known, applied = (float(v) for v in small["run"])
+        dt_min, dt_max, cfl_known = (float(v) for v in small["run"])
         self._dt_range = [dt_min, dt_max]
         self._cfl_known = bool(cfl_known)
-        if self.rain is not None:
-            self.rain._applied = None if math.isnan(applied) else applied
+        # The source is the config's rain: written afresh before the next step
+        # (the same product of pattern and rate, bit for bit, for the same
+        # rain), or none.
+        if self.rain is None:
+            self.solver.source[...] = 0.0
         state = {}
         for name in self.maps.state():
             value = None if extra is None else extra[f"map.{name}"]

@@ -234,6 +234,18 @@ def test_a_resumed_run_keeps_the_newest_of_both_parts(tmp_path):
                                                           "run_checkpoint_000005.npz"]
 
 
+def test_resumed_run_takes_the_rain_of_its_config(tmp_path):
+    config = _case(tmp_path / "run")
+    with pytest.raises(_Stop):
+        cli.run_config(config, progress=False, on_output=_stop_at(10.0))
+    text = config.read_text()
+    config.write_text("\n".join(line for line in text.splitlines() if not line.startswith("rain:")))
+    assert main(["-q", "run", str(config), "--resume",
+                 str(config.parent / "out" / "run_checkpoint_000004.npz")]) == 0
+    sources = np.loadtxt(config.parent / "out" / "run_budget.csv", delimiter=",", skiprows=1)[:, 2]
+    assert sources[4] > 0.0 and list(sources[4:]) == [sources[4]] * 3  # no rain after t = 8 s
+
+
 @pytest.mark.parametrize("checkpoint, message", [
     ("{every: 5}", "unknown key 'output.checkpoint.every'"),
     ("{keep: 2}", "output.checkpoint.interval is required"),
