@@ -200,6 +200,17 @@ def _fill(dest: np.ndarray, values, what: str) -> np.ndarray:
     return dest
 
 
+def _value_buffer(dest, what: str) -> np.ndarray:
+    """``dest`` if it can take a variable's float64 values exactly; an int32
+    or float32 buffer would truncate or round them silently."""
+    if not isinstance(dest, np.ndarray):
+        raise TypeError(f"{what} needs a numpy array buffer of dtype float64; got {type(dest).__name__}")
+    if not np.can_cast(np.float64, dest.dtype, casting="safe"):
+        raise TypeError(f"{what} needs a buffer of dtype float64 (the variable's type); a {dest.dtype} "
+                        "buffer cannot hold its values exactly")
+    return dest
+
+
 class BmiCsphTvd(Bmi):
     """The cSPH-TVD shallow-water model behind the Basic Model Interface 2.0.
 
@@ -329,7 +340,8 @@ class BmiCsphTvd(Bmi):
     # -- getters and setters --------------------------------------------
     def get_value(self, name: str, dest: np.ndarray) -> np.ndarray:
         """Copy variable ``name`` into ``dest`` (ny * nx items) and return it."""
-        return _fill(dest, self._array(name), f"get_value({name!r})")
+        what = f"get_value({name!r})"
+        return _fill(_value_buffer(dest, what), self._array(name), what)
 
     def get_value_ptr(self, name: str) -> np.ndarray:
         """The live flat view of variable ``name`` (see the module docstring)."""
@@ -338,7 +350,8 @@ class BmiCsphTvd(Bmi):
     def get_value_at_indices(self, name: str, dest: np.ndarray, inds: np.ndarray) -> np.ndarray:
         """Copy variable ``name`` at the flat indices ``inds`` into ``dest``."""
         array = self._array(name)
-        return _fill(dest, array[self._indices(inds)], f"get_value_at_indices({name!r})")
+        what = f"get_value_at_indices({name!r})"
+        return _fill(_value_buffer(dest, what), array[self._indices(inds)], what)
 
     def set_value(self, name: str, src: np.ndarray) -> None:
         """Set every value of ``name`` from ``src`` (ny * nx items, flat C order)."""
@@ -492,7 +505,11 @@ class BmiCsphTvd(Bmi):
             raise ValueError(
                 f"{name} cannot be set: this run uses Chezy friction (config key 'chezy')"
             )
-        values = np.asarray(src, dtype=np.float64).reshape(-1)
+        values = np.asarray(src)
+        if values.dtype.kind not in "iuf":
+            raise TypeError(f"set {name}: values must be numbers (float64); got an array of dtype "
+                            f"{values.dtype}")
+        values = values.astype(np.float64, copy=False).reshape(-1)
         expected = target.size if inds is None else inds.size
         if values.size != expected:
             raise ValueError(f"set {name}: expected {expected} values; got {values.size}")
