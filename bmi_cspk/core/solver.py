@@ -46,6 +46,7 @@ from .fluxes import flux_scratch
 from .forces import FRICTION_CHEZY, FRICTION_MANNING, FRICTION_NONE, wind_stress
 from .limiters import LIMITERS
 from .riemann import RIEMANN_SOLVERS
+from .sampling import point_stencils, sample_points, sample_stage
 from .sph import lattice_weights
 
 __all__ = ["CsphTvd", "landing_step", "parse_boundary"]
@@ -417,6 +418,24 @@ class CsphTvd:
                 np.divide(math.sqrt(2.0) * h * src, denom, out=dst)
                 dst[h <= 0.0] = 0.0
         return out
+
+    def sample(self, x, y, *, method="cell", xy_of_lower_left=None):
+        """Depth, stage, u and v at the points ``(x, y)`` [m], as a dict of arrays
+        shaped like ``x``: at the cell that holds each point, or ``bilinear``
+        between cell centres (see ``bmi_cspk.core.sampling``). Coordinates are
+        the solver's own, cell centres at ``((i + 0.5) dx, (j + 0.5) dy)``,
+        unless ``xy_of_lower_left`` gives the centre of the south-west cell
+        (as ``DEM.x0, y0`` and Landlab's ``grid.xy_of_lower_left`` do)."""
+        x0, y0 = (0.5 * self.dx, 0.5 * self.dy) if xy_of_lower_left is None else xy_of_lower_left
+        shape = np.broadcast(np.asarray(x), np.asarray(y)).shape
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        stencil = point_stencils(x, y, self.shape, self.dx, self.dy, x0, y0, self.closed, method)
+        u, v = self.velocity()
+        out = {name: np.empty(stencil[0].size) for name in ("depth", "stage", "u", "v")}
+        for name, field in (("depth", self.depth), ("u", u), ("v", v)):
+            sample_points(field.reshape(-1), *stencil, out[name])
+        sample_stage(self.stage.reshape(-1), self.depth.reshape(-1), self.dry_depth, *stencil, out["stage"])
+        return {name: values.reshape(shape) for name, values in out.items()}
 
     def volume(self):
         """Water volume [m^3] in the active (not closed) cells."""
