@@ -54,6 +54,7 @@ import numpy as np
 
 from bmi_cspk.config import as_number, as_path, check_keys
 from bmi_cspk.core.sampling import SAMPLING_METHODS, line_discharges, point_stencils, sample_points, sample_stage
+from bmi_cspk.core.solver import CsphTvd
 from bmi_cspk.io.raster import DEM, dem_from_array
 
 __all__ = [
@@ -80,7 +81,10 @@ def _as_dem(grid) -> DEM:
     """The grid geometry: a DEM as given, or a solver's in its own coordinates."""
     if isinstance(grid, DEM):
         return grid
-    if all(hasattr(grid, name) for name in ("shape", "dx", "dy", "bed", "closed")):
+    if isinstance(grid, CsphTvd):
+        if hasattr(grid, "gather"):
+            raise TypeError("grid: a tile of a decomposed run has no coordinates of its own; pass the "
+                            "whole domain's DEM")
         return dem_from_array(np.where(grid.closed, np.nan, grid.bed), grid.dx, grid.dy,
                               x0=0.5 * grid.dx, y0=0.5 * grid.dy, closed=grid.closed)
     raise TypeError(f"grid: expected a DEM or a CsphTvd, got {type(grid).__name__}")
@@ -362,7 +366,7 @@ class Gauges:
         row = self._records.append(solver.time)
         for name, field in (("depth", solver.depth), ("u", velocity[0]), ("v", velocity[1])):
             sample_points(field.reshape(-1), *self._stencil, row[name])
-        sample_stage(solver.stage.reshape(-1), solver.depth.reshape(-1), solver.dry_depth, *self._stencil,
+        sample_stage(solver.depth.reshape(-1), solver.bed.reshape(-1), solver.dry_depth, *self._stencil,
                      row["stage"])
         self._schedule.mark(solver.time)
 

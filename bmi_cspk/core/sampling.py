@@ -103,21 +103,24 @@ def sample_points(field, hold, cells, weights, out):
 
 
 @njit(cache=True)
-def sample_stage(stage, depth, wet_depth, hold, cells, weights, out):
-    """The stage at the points, over the wet centres of each stencil
-    (``depth > wet_depth``) renormalised, or over all of it where none is wet."""
+def sample_stage(depth, bed, wet_depth, hold, cells, weights, out):
+    """The stage ``depth + bed`` at the points (flat fields), over the wet
+    centres of each stencil (``depth > wet_depth``) renormalised, or over all
+    of it where none is wet. (Closed cells are never in a stencil, so a NaN
+    bed there is never read.)"""
     for k in range(hold.size):
         wet_sum = 0.0
         for m in range(4):
             if depth[cells[k, m]] > wet_depth:
                 wet_sum += weights[k, m]
-        held = stage[hold[k]]
+        held = depth[hold[k]] + bed[hold[k]]
         acc = 0.0
         for m in range(4):
+            c = cells[k, m]
             w = weights[k, m]
             if wet_sum > 0.0:
-                w = w / wet_sum if depth[cells[k, m]] > wet_depth else 0.0
-            acc += w * (stage[cells[k, m]] - held)
+                w = w / wet_sum if depth[c] > wet_depth else 0.0
+            acc += w * ((depth[c] + bed[c]) - held)
         out[k] = held + acc
 
 

@@ -434,7 +434,7 @@ class CsphTvd:
         out = {name: np.empty(stencil[0].size) for name in ("depth", "stage", "u", "v")}
         for name, field in (("depth", self.depth), ("u", u), ("v", v)):
             sample_points(field.reshape(-1), *stencil, out[name])
-        sample_stage(self.stage.reshape(-1), self.depth.reshape(-1), self.dry_depth, *stencil, out["stage"])
+        sample_stage(self.depth.reshape(-1), self.bed.reshape(-1), self.dry_depth, *stencil, out["stage"])
         return {name: values.reshape(shape) for name, values in out.items()}
 
     def volume(self):
