@@ -215,6 +215,10 @@ def _geojson_lines(path: Path) -> dict[str, list]:
                              f"got {geometry.get('type')!r}")
         if not isinstance(parts, list) or not parts or not all(isinstance(p, list) for p in parts):
             raise ValueError(f"{where} is empty (no vertices)")
+        for part in parts:
+            for vertex in part:
+                if not isinstance(vertex, list) or len(vertex) < 2:
+                    raise ValueError(f"{where}: a vertex must be a list [x, y], got {vertex!r}")
         lines[name] = [[(_coordinate(v[0], f"{where}, x"), _coordinate(v[1], f"{where}, y"))
                         for v in part] for part in parts]
     return lines

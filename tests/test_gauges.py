@@ -368,6 +368,7 @@ def test_bad_line_csv_is_refused_by_name(tmp_path, text, message):
     ({"properties": {"name": "p"}, "geometry": {"type": "LineString", "coordinates": [[1, 1]]}}, "'p' has a single"),
     ({"properties": {"name": "q"}, "geometry": {"type": "Point", "coordinates": [1, 1]}}, "'q'.*LineString"),
     ({"properties": {}, "geometry": {"type": "LineString", "coordinates": [[1, 1], [2, 2]]}}, "property 'name'"),
+    ({"properties": {"name": "v"}, "geometry": {"type": "LineString", "coordinates": [1, 2]}}, "'v'.*vertex"),
 ])
 def test_bad_line_geojson_is_refused_by_name(tmp_path, feature, message):
     path = tmp_path / "lines.geojson"
