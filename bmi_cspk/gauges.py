@@ -281,6 +281,10 @@ class _Schedule:
         self._last = t
 
 
+def _doubled(a: np.ndarray) -> np.ndarray:
+    return np.concatenate([a, np.empty_like(a)])
+
+
 class _Records:
     """Time records of ``width`` values per field, in buffers that double when full."""
 
@@ -292,9 +296,8 @@ class _Records:
     def append(self, t: float) -> dict[str, np.ndarray]:
         """Start a record at ``t``; returns the rows to fill, one per field."""
         if self.count == self._times.size:
-            grow = lambda a: np.concatenate([a, np.empty_like(a)])  # noqa: E731
-            self._times = grow(self._times)
-            self._values = {name: grow(a) for name, a in self._values.items()}
+            self._times = _doubled(self._times)
+            self._values = {name: _doubled(a) for name, a in self._values.items()}
         n = self.count
         self._times[n] = t
         self.count = n + 1
@@ -342,6 +345,7 @@ class Gauges:
         self._schedule = _Schedule(interval)
         self._records = _Records(self.FIELDS, len(self.names))
         self._velocity = None
+        self._checked = None
 
     @property
     def interval(self) -> float | None:
@@ -350,6 +354,16 @@ class Gauges:
     def next_time(self, t: float) -> float:
         """The next record time after ``t``: a driver caps its steps there."""
         return self._schedule.next_time(t)
+
+    def _check(self, solver) -> None:
+        # once per solver: its grid and closed cells must be the ones the stencils were built on
+        if solver is self._checked:
+            return
+        _check_solver(solver, self.dem, "gauges")
+        if not np.array_equal(solver.closed, self.dem.closed):
+            raise ValueError("gauges: the solver's closed cells differ from those of the grid the gauges "
+                             "were built on")
+        self._checked = solver
 
     def update(self, solver, velocity=None) -> bool:
         """Record the solver's state if a record is due (see the module
@@ -362,7 +376,7 @@ class Gauges:
 
     def record(self, solver, velocity=None) -> None:
         """Append a record of the solver's state at ``solver.time``."""
-        _check_solver(solver, self.dem, "gauges")
+        self._check(solver)
         if velocity is None:
             if self._velocity is None:
                 self._velocity = (np.empty(solver.shape), np.empty(solver.shape))
@@ -653,16 +667,21 @@ class DischargeLines:
 
 
 def _parts(name, value) -> list[np.ndarray]:
+    """The parts of a line given in Python: one ``(m, 2)`` array of vertices or a list of them."""
     where = f"discharge line {name!r}"
-    if isinstance(value, np.ndarray) or (isinstance(value, (list, tuple)) and value
-                                         and not isinstance(value[0][0], (list, tuple, np.ndarray))):
-        value = [value]
+    try:
+        single = np.asarray(value, dtype=float).ndim != 3
+    except (TypeError, ValueError):  # parts of different lengths
+        single = False
     parts = []
-    for part in value:
-        array = np.asarray(part, dtype=float)
+    for part in [value] if single else value:
+        try:
+            array = np.asarray(part, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{where}: expected vertices of shape (m, 2), got {part!r}") from None
         if array.size and (array.ndim != 2 or array.shape[1] != 2):
             raise ValueError(f"{where}: expected vertices of shape (m, 2), got shape {array.shape}")
-        if array.size and not np.isfinite(array).all():
+        if not np.isfinite(array).all():
             raise ValueError(f"{where}: vertices must be finite")
         parts.append(_part(array.reshape(-1, 2), where))
     if not parts:

@@ -132,6 +132,16 @@ def test_gauges_record_at_their_interval_when_the_steps_land_there(tmp_path):
     assert np.ptp(gauges["depth"][:, 0]) > 0.01  # the wave passed
 
 
+def test_gauges_refuse_a_solver_on_another_grid():
+    s = island_lake()
+    gauges = Gauges([("a", 1.7, 5.2)], s)
+    other = CsphTvd(s.bed, 1.0, depth=s.depth)  # the same grid without the building
+    with pytest.raises(ValueError, match="closed cells differ"):
+        gauges.update(other)
+    with pytest.raises(ValueError, match=r"built for a grid of \(12, 16\) cells"):
+        gauges.update(CsphTvd(np.zeros((3, 3)), 1.0))
+
+
 def test_gauges_record_every_step_by_default():
     s = island_lake()
     gauges = Gauges([("a", 1.7, 5.2)], s)
@@ -385,6 +395,10 @@ def test_bad_lines_given_in_python_are_refused_by_name(tmp_path):
         DischargeLines({"one": [(1.0, 2.0)]}, s)
     with pytest.raises(ValueError, match="'inside' crosses no cell face"):
         DischargeLines({"inside": [(1.2, 1.2), (1.4, 1.3)]}, s)
+    with pytest.raises(ValueError, match=r"'bent': expected vertices of shape \(m, 2\)"):
+        DischargeLines({"bent": [(1.0, 2.0, 3.0), (2.0, 3.0, 4.0)]}, s)
+    with pytest.raises(ValueError, match="'nan': vertices must be finite"):
+        DischargeLines({"nan": [(1.0, 2.0), (np.nan, 3.0)]}, s)
     with pytest.raises(ValueError, match="'far' crosses no cell face"):
         DischargeLines({"far": [(100.0, 1.0), (120.0, 30.0)]}, s)
     path = tmp_path / "lines.geojson"
