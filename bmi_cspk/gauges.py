@@ -26,8 +26,9 @@ signs, with cell centres on the line perturbed symbolically by
 ``(eps, eps**2)``), so the staircase of a ring is exactly the boundary
 between the cells whose centres lie inside it and those outside, and a line
 cutting the domain in two separates its two parts: the volume change on the
-left side equals minus the line's discharge integrated over the steps, to
-round-off. Segments outside the domain cross nothing.
+left side equals minus the line's discharge integrated over the steps (plus
+the sources applied on that side), to round-off. Segments outside the domain
+cross nothing.
 
 **Recording.** Call ``update(solver)`` once before the first step and after
 every step. Gauges record at that first call and then after every step, or

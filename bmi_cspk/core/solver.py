@@ -419,6 +419,7 @@ class CsphTvd:
                 dst[h <= 0.0] = 0.0
         return out
 
+    # ---------------------------------------------------------------- points
     def sample(self, x, y, *, method="cell", xy_of_lower_left=None):
         """Depth, stage, u and v at the points ``(x, y)`` [m], as a dict of arrays
         shaped like ``x``: at the cell that holds each point, or ``bilinear``
@@ -427,7 +428,6 @@ class CsphTvd:
         unless ``xy_of_lower_left`` gives the centre of the south-west cell
         (as ``DEM.x0, y0`` and Landlab's ``grid.xy_of_lower_left`` do)."""
         x0, y0 = (0.5 * self.dx, 0.5 * self.dy) if xy_of_lower_left is None else xy_of_lower_left
-        shape = np.broadcast(np.asarray(x), np.asarray(y)).shape
         x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
         stencil = point_stencils(x, y, self.shape, self.dx, self.dy, x0, y0, self.closed, method)
         u, v = self.velocity()
@@ -435,7 +435,7 @@ class CsphTvd:
         for name, field in (("depth", self.depth), ("u", u), ("v", v)):
             sample_points(field.reshape(-1), *stencil, out[name])
         sample_stage(self.depth.reshape(-1), self.bed.reshape(-1), self.dry_depth, *stencil, out["stage"])
-        return {name: values.reshape(shape) for name, values in out.items()}
+        return {name: values.reshape(x.shape) for name, values in out.items()}
 
     def volume(self):
         """Water volume [m^3] in the active (not closed) cells."""
