@@ -60,14 +60,14 @@ def point_stencils(x, y, shape, dx, dy, x0, y0, closed, method="cell", names=Non
     if outside.any():
         k = int(np.argmax(outside))
         west, south = x0 - 0.5 * dx, y0 - 0.5 * dy
-        raise ValueError(f"{label(k)}: (x, y) = ({x[k]!r}, {y[k]!r}) is outside the domain "
+        raise ValueError(f"{label(k)}: (x, y) = ({float(x[k])!r}, {float(y[k])!r}) is outside the domain "
                          f"x in [{west!r}, {west + nx * dx!r}], y in [{south!r}, {south + ny * dy!r}]")
     i = np.minimum(np.floor(px).astype(np.int64), nx - 1)
     j = np.minimum(np.floor(py).astype(np.int64), ny - 1)
     in_closed = closed[j, i]
     if in_closed.any():
         k = int(np.argmax(in_closed))
-        raise ValueError(f"{label(k)}: (x, y) = ({x[k]!r}, {y[k]!r}) lies in a closed cell "
+        raise ValueError(f"{label(k)}: (x, y) = ({float(x[k])!r}, {float(y[k])!r}) lies in a closed cell "
                          f"(row {j[k]}, column {i[k]})")
     hold = j * nx + i
     cells = np.repeat(hold[:, np.newaxis], 4, axis=1)
