@@ -153,7 +153,7 @@ def test_measurements_match_the_data_readme(measured):
     # the scoring of a "model" that repeats the measured depths (and has no velocity)
     # gives the README's table of peaks, arrivals and window means
     zeros = np.zeros_like(m.depth)
-    echo = ib.ModelRun(ib.CaseOptions(), m.depth_time, m.depth, zeros, zeros, 0, 0.0, 0.0, 0.0)
+    echo = ib.ModelRun(ib.CaseOptions(), m.depth_time, m.depth, zeros, zeros, 0, 0.0, 0.0, 0.0, 0.0)
     scores, means = ib.compare(echo, m)
     depth = {s.gauge: s for s in scores if s.quantity == "h"}
     for g, peak, t_peak, arrival in [("G1", 0.125, 2.11, 1.09), ("G2", 0.118, 19.05, 0.85), ("G3", 0.116, 5.22, 1.80),
@@ -172,3 +172,50 @@ def test_measurements_match_the_data_readme(measured):
     for w in means:
         assert w.measured == pytest.approx(readme_means[w.gauge], abs=5e-4)
         assert w.model == w.measured
+
+
+# --------------------------------------------------------- the run at 0.1 m
+# Bounds the 0.1 m run (358 x 36 cells, the defaults) meets with margin; the
+# README gives its values. A reservoir at 0.30 m instead of 0.40 m fails the
+# G6 window mean (-0.043 m) and the arrivals (1.5 s late at G5); a flume
+# without the building fails the G2 and G4 window means (-0.077, -0.040 m),
+# the G2 depth RMSE (0.053 m) and the G1, G2 velocity RMSEs (0.92, 0.71 m/s).
+DEPTH_RMSE = {"G1": 0.03, "G2": 0.03, "G3": 0.03, "G4": 0.03, "G5": 0.03, "G6": 0.01}  # m
+ARRIVAL_LAG = 1.2  # s; the modelled fronts come 0.6-0.9 s after the measured ones (see the README)
+U_RMSE = {"G1": 0.45, "G2": 0.45, "G3": 0.45, "G4": 0.45}  # m/s; the wake at G5 is not resolved at 0.1 m
+WINDOW_MEAN = {"G1": 0.02, "G2": 0.02, "G4": 0.02, "G6": 0.01}  # m
+
+
+@pytest.fixture(scope="module")
+def run_coarse():
+    return ib.run_case({"dx": 0.1})
+
+
+@needs_data
+@pytest.mark.slow
+def test_coarse_run_against_the_measured_gauges(run_coarse, measured):
+    r = run_coarse
+    assert r.time[-1] == 30.0 and r.depth.shape == (601, 6)
+    assert r.closure_error < 1e-12
+    assert r.inflow == 0.0 and r.outflow > 0.0  # the front leaves through the outfall within 30 s
+    scores, means = ib.compare(r, measured)
+    depth = {s.gauge: s for s in scores if s.quantity == "h"}
+    for g, bound in DEPTH_RMSE.items():
+        assert depth[g].rmse <= bound, (g, depth[g])
+    for g in ib.VELOCITY_GAUGES:
+        assert abs(depth[g].arrival_model - depth[g].arrival_measured) <= ARRIVAL_LAG, (g, depth[g])
+    u = {s.gauge: s for s in scores if s.quantity == "u"}
+    for g, bound in U_RMSE.items():
+        assert u[g].rmse <= bound, (g, u[g])
+    assert [w.gauge for w in means] == list(WINDOW_MEAN)
+    for w in means:
+        assert abs(w.model - w.measured) <= WINDOW_MEAN[w.gauge], w
+
+
+@pytest.mark.slow
+def test_the_downstream_end_has_no_influence_within_30_s(run_coarse):
+    # The sketch: "weir or wall - no influence during the 30 s of the test".
+    wall = ib.run_case({"dx": 0.1, "outfall": "wall"})
+    assert wall.outflow == 0.0 and run_coarse.outflow > 0.0
+    for name in ("depth", "u", "v"):
+        np.testing.assert_allclose(getattr(wall, name), getattr(run_coarse, name), rtol=0.0, atol=1e-12)

@@ -325,7 +325,8 @@ class _BilinearSampler:
 class ModelRun:
     """Gauge series of one run: ``time`` (n,) [s] and ``depth``, ``u``, ``v``
     (n, 6) at :data:`DEPTH_GAUGES`, with the run's step count, wall time [s],
-    volume budget closure error and outflow through the outfall [m^3]."""
+    volume budget closure error, and inflow and outflow through the outfall
+    [m^3]."""
 
     options: CaseOptions
     time: np.ndarray
@@ -335,6 +336,7 @@ class ModelRun:
     steps: int
     wall_seconds: float
     closure_error: float
+    inflow: float
     outflow: float
 
     @property
@@ -365,7 +367,7 @@ def run_case(options=None):
     wall = _time.perf_counter() - start
     budget = solver.mass_balance
     return ModelRun(options, times, depth, u, v, steps, wall, budget["closure_error"],
-                    budget["boundary_outflow"])
+                    budget["boundary_inflow"], budget["boundary_outflow"])
 
 
 # -------------------------------------------------------------- measurements
@@ -512,13 +514,13 @@ def format_table(scores, means):
 
 
 # ------------------------------------------------------------------- figure
-def plot_comparison(runs, measured, path, *, dpi=80):
+def plot_comparison(runs, measured, path, *, dpi=64):
     """Measured against modelled gauge series, saved to ``path`` (PNG by its
     suffix). ``runs`` maps a legend label to a :class:`ModelRun`."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(13, 9.5))
+    fig = Figure(figsize=(12, 9))
     FigureCanvasAgg(fig)
     axes = fig.subplots(4, 3).ravel()
     colours = ("tab:red", "tab:blue", "tab:green", "tab:purple")
@@ -538,7 +540,8 @@ def plot_comparison(runs, measured, path, *, dpi=80):
                 ax.plot(run.time, run.u[:, col], color=colour, lw=1.0)
                 ax.plot(run.time, run.v[:, col], color=colour, lw=0.8, ls="--")
             ax.set_ylabel("u, v (m/s)")
-        ax.set_title(f"{g} {qty}  ({GAUGES[g][0]:.2f}, {GAUGES[g][1]:.2f})", fontsize=9)
+        what = "depth" if qty == "h" else "u, v"
+        ax.set_title(f"{g} {what}  ({GAUGES[g][0]:.2f}, {GAUGES[g][1]:.2f})", fontsize=9)
         ax.set_xlim(0.0, DURATION)
         ax.grid(alpha=0.3)
     for ax in axes[-3:]:
