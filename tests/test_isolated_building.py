@@ -219,3 +219,12 @@ def test_the_downstream_end_has_no_influence_within_30_s(run_coarse):
     assert wall.outflow == 0.0 and run_coarse.outflow > 0.0
     for name in ("depth", "u", "v"):
         np.testing.assert_allclose(getattr(wall, name), getattr(run_coarse, name), rtol=0.0, atol=1e-12)
+
+
+@needs_data
+def test_a_short_run_is_scored_over_the_times_it_covers(measured):
+    r = ib.run_case({"dx": 0.1, "t_end": 2.0})
+    assert r.time[-1] == 2.0 and r.depth.shape == (41, 6)
+    scores, means = ib.compare(r, measured)
+    assert [(s.gauge, s.quantity) for s in scores] == [(g, "h") for g in ib.DEPTH_GAUGES] + [("G2", "u"), ("G2", "v")]
+    assert means == []  # every window ends after 2 s

@@ -480,6 +480,8 @@ def compare(run, measured):
         col = DEPTH_GAUGES.index(g)
         for name, meas, mod in (("u", measured.u, run.u), ("v", measured.v, run.v)):
             keep = np.isfinite(meas[:, k]) & (tv <= run.time[-1])
+            if not keep.any():  # a run that ends before this gauge has data
+                continue
             model = np.interp(tv[keep], run.time, mod[:, col])
             scores.append(_score(g, name, tv[keep], meas[keep, k], model, arrival=False))
     means = []
