@@ -230,6 +230,12 @@ def bed_elevation(y):
     return np.where(ay > FLAT_HALF_WIDTH, slope * (ay - FLAT_HALF_WIDTH), 0.0)
 
 
+def _at_or_after(x, edge, dx):
+    """``x >= edge`` for cell centres, robust to the round-off of a centre that
+    lies on ``edge`` (regions are half-open, ``a <= x < b``)."""
+    return x >= edge - 1e-6 * dx
+
+
 def _inside_convex(px, py, corners):
     """Points strictly inside a counter-clockwise convex polygon."""
     inside = np.ones(np.broadcast(px, py).shape, dtype=bool)
@@ -261,15 +267,18 @@ class Geometry:
 
 
 def build_geometry(dx=0.1, *, building=True):
-    """The flume's raster at cell size ``dx`` [m] (see the module docstring)."""
+    """The flume's raster at cell size ``dx`` [m] (see the module docstring).
+
+    >>> g = build_geometry(0.05)
+    >>> g.shape, int(g.dam_wall.sum()), int(g.building.sum())
+    ((72, 716), 832, 127)
+    """
     dx = _number("dx", dx, strict=True)
     ny, nx = _grid_shape(dx)
     x = X_WEST + (np.arange(nx) + 0.5) * dx
     y = -HALF_WIDTH + (np.arange(ny) + 0.5) * dx
     xc, yc = np.meshgrid(x, y)
-    # half-open x ranges, robust to the round-off of centres that lie on a face
-    tol = 1e-6 * dx
-    in_dam_x = (xc >= DAM_UPSTREAM_X - tol) & (xc < DAM_DOWNSTREAM_X - tol)
+    in_dam_x = _at_or_after(xc, DAM_UPSTREAM_X, dx) & ~_at_or_after(xc, DAM_DOWNSTREAM_X, dx)
     dam_wall = in_dam_x & (np.abs(yc) > GATE_HALF_WIDTH)
     house = _inside_convex(xc, yc, building_corners()) if building else np.zeros((ny, nx), dtype=bool)
     return Geometry(dx, x, y, np.ascontiguousarray(bed_elevation(yc)), dam_wall, house)
@@ -277,8 +286,8 @@ def build_geometry(dx=0.1, *, building=True):
 
 def initial_depth(geometry, options):
     """Water at rest: level ``reservoir_level`` for x < 0, ``downstream_level`` beyond."""
-    tol = 1e-6 * geometry.dx
-    level = np.where(geometry.x < DAM_DOWNSTREAM_X - tol, options.reservoir_level, options.downstream_level)
+    downstream = _at_or_after(geometry.x, DAM_DOWNSTREAM_X, geometry.dx)
+    level = np.where(downstream, options.downstream_level, options.reservoir_level)
     depth = np.maximum(level[np.newaxis, :] - geometry.bed, 0.0)
     depth[geometry.closed] = 0.0
     return depth
