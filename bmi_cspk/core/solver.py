@@ -44,6 +44,7 @@ from .boundaries import (
 )
 from .fluxes import flux_scratch
 from .forces import FRICTION_CHEZY, FRICTION_MANNING, FRICTION_NONE, wind_stress
+from .infiltration import Infiltration
 from .limiters import LIMITERS
 from .riemann import RIEMANN_SOLVERS
 from .sph import lattice_weights
@@ -289,6 +290,9 @@ class CsphTvd:
         self._sources = 0.0
         self._inflow = 0.0
         self._outflow = 0.0
+        # Infiltration (``core.infiltration``): a loss after every step, booked on its own.
+        self._infiltration = None
+        self._infiltrated = 0.0
 
     # ------------------------------------------------------------------ setup
     @staticmethod
@@ -331,6 +335,19 @@ class CsphTvd:
         for a, b in ((0, 1), (2, 3)):
             if (self._kinds[a] == PERIODIC) != (self._kinds[b] == PERIODIC):
                 raise ValueError(f"boundaries: periodic must be set on both {SIDES[a]} and {SIDES[b]}")
+
+    @property
+    def infiltration(self):
+        """The :class:`~bmi_cspk.core.infiltration.Infiltration` law that takes
+        water into the ground after every step, or None (no infiltration)."""
+        return self._infiltration
+
+    @infiltration.setter
+    def infiltration(self, law):
+        if law is not None and not (isinstance(law, Infiltration) and law.shape == self.shape):
+            raise ValueError(f"infiltration: expected None or an Infiltration of shape {self.shape}, got {law!r}"
+                             + (f" of shape {law.shape}" if isinstance(law, Infiltration) else ""))
+        self._infiltration = law
 
     @property
     def boundaries(self):
@@ -426,16 +443,17 @@ class CsphTvd:
     def mass_balance(self):
         """Cumulative volume budget [m^3] since construction."""
         storage = self.volume()
-        sources, inflow, outflow = (float(v) for v in self._global_sum(
-            np.array([self._sources, self._inflow, self._outflow])))
-        residual = storage - self._initial_volume - sources - inflow + outflow
-        scale = max(self._initial_volume, abs(sources), inflow, outflow, storage)
+        sources, inflow, outflow, infiltrated = (float(v) for v in self._global_sum(
+            np.array([self._sources, self._inflow, self._outflow, self._infiltrated])))
+        residual = storage - self._initial_volume - sources - inflow + outflow + infiltrated
+        scale = max(self._initial_volume, abs(sources), inflow, outflow, infiltrated, storage)
         return {
             "storage": storage,
             "initial": self._initial_volume,
             "sources": sources,
             "boundary_inflow": inflow,
             "boundary_outflow": outflow,
+            "infiltration": infiltrated,
             "closure_error": abs(residual) / scale if scale > 0.0 else 0.0,
         }
 
@@ -618,6 +636,9 @@ class CsphTvd:
         self._sources += applied_source
         self._inflow += inflow
         self._outflow += outflow
+        if self._infiltration is not None:
+            # after the update, so that the water a cell can lose includes the step's rain and inflow
+            self._infiltrated += self._infiltration.apply(tau, self.depth, self.hu, self.hv, self._open) * dx * dy
         self.last_dt = tau
         self.n_steps += 1
 
