@@ -14,6 +14,7 @@ import importlib.util
 import math
 from pathlib import Path
 
+import numba
 import numpy as np
 import pytest
 from scipy.optimize import brentq
@@ -251,6 +252,32 @@ def test_the_water_left_keeps_its_velocity():
     s.run_until(10.0)
     assert np.allclose(s.depth, 0.49, rtol=1e-12, atol=0.0)
     assert np.allclose(s.hu / s.depth, 0.5, rtol=1e-12, atol=0.0)
+
+
+def test_results_do_not_depend_on_the_numba_thread_count():
+    # Above SERIAL_BELOW_CELLS the step runs on all threads; the kernel's rows
+    # are independent and each row's loss is summed in the order of its cells.
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("numba has a single thread here")
+    ny, nx = 130, 130
+    y, x = np.mgrid[0:ny, 0:nx]
+    bed = 0.01 * x + 0.2 * np.sin(0.3 * y)
+    conductivity = 1e-4 * (1.0 + (x + y) % 7)
+    threads = numba.get_num_threads()
+    results = []
+    for n in (1, 2):
+        numba.set_num_threads(n)
+        try:
+            s = CsphTvd(bed, 1.0, depth=np.maximum(0.5 - bed, 0.0))
+            s.source[...] = 1e-4
+            s.infiltration = Infiltration({**GREEN_AMPT, "hydraulic_conductivity": conductivity}, s.shape)
+            for _ in range(10):
+                s.step()
+        finally:
+            numba.set_num_threads(threads)
+        results.append((np.stack([s.depth, s.hu, s.hv, s.infiltration.cumulative]),
+                        s.mass_balance["infiltration"]))
+    assert np.array_equal(results[0][0], results[1][0]) and results[0][1] == results[1][1]
 
 
 # ----------------------------------------------------------------- rasters
