@@ -132,7 +132,7 @@ def test_green_ampt_rain_on_dry_soil_ponds_as_mein_larson(dt):
     run(s, end, dt)
     bound = k * A * r * dt**2 / (2.0 * f_p * (f_p - r * dt))
     error = s.infiltration.cumulative - exact
-    assert (error >= -1e-15).all() and (error <= bound).all()
+    assert (error > 0.0).all() and (error <= bound).all()  # the step of t_p takes a little too much
     assert np.allclose(s.depth, r * end - s.infiltration.cumulative, rtol=1e-12, atol=0.0)
     assert s.mass_balance["closure_error"] <= 1e-12
 
@@ -181,7 +181,7 @@ def test_horton_rain_to_ponding_by_time_compression(dt):
     assert np.allclose(s.infiltration.cumulative, r * s.time, rtol=1e-13, atol=0.0)
     run(s, end, dt)
     error = s.infiltration.cumulative - horton_ponded(t_e + end - t_p)
-    assert (error >= -1e-15).all() and (error <= DECAY * r * dt**2 / 2.0).all()
+    assert (error > 0.0).all() and (error <= DECAY * r * dt**2 / 2.0).all()
     assert s.mass_balance["closure_error"] <= 1e-12
 
 
