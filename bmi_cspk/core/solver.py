@@ -441,7 +441,11 @@ class CsphTvd:
 
     @property
     def mass_balance(self):
-        """Cumulative volume budget [m^3] since construction."""
+        """Cumulative volume budget [m^3] since construction: ``storage``,
+        ``initial``, ``sources``, ``boundary_inflow``, ``boundary_outflow``,
+        ``infiltration`` (taken by the ``infiltration`` law) and the relative
+        ``closure_error`` of ``storage = initial + sources + inflow - outflow -
+        infiltration``."""
         storage = self.volume()
         sources, inflow, outflow, infiltrated = (float(v) for v in self._global_sum(
             np.array([self._sources, self._inflow, self._outflow, self._infiltrated])))
