@@ -345,6 +345,16 @@ def test_bad_specs_raise_naming_the_value(spec, message):
         Infiltration(spec, GRID)
 
 
+def test_a_bad_grid_shape_and_edits_of_the_checked_parameters_are_refused():
+    with pytest.raises(ValueError, match=r"shape: expected the grid's \(ny, nx\).*got \(9,\)"):
+        Infiltration({"model": "constant", "rate": 0.0}, (9,))
+    law = Infiltration(GREEN_AMPT, GRID)
+    with pytest.raises(ValueError, match="read-only"):
+        law.parameters["hydraulic_conductivity"][0, 0] = -1.0
+    with pytest.raises(TypeError):
+        law.parameters["hydraulic_conductivity"] = np.zeros(GRID)
+
+
 def test_the_solver_refuses_a_law_of_another_grid():
     s = box(0.1)
     with pytest.raises(ValueError, match=r"infiltration: expected None or an Infiltration of shape \(3, 3\)"):

@@ -43,6 +43,7 @@ Parameters are numbers or ``(ny, nx)`` rasters; units are SI (m/s, m, 1/s).
 """
 
 import math
+from types import MappingProxyType
 
 import numpy as np
 from numba import njit, prange
@@ -126,7 +127,7 @@ def parse_infiltration(spec, shape, closed=None):
     ``closed`` (bool, ``(ny, nx)``) marks cells where a raster may be NaN.
 
     Returns ``(model, parameters, options)``: the model's name, a dict of
-    ``(ny, nx)`` float arrays (new copies) in the kernel's order and a dict of
+    ``(ny, nx)`` float arrays (new read-only copies) in the kernel's order and a dict of
     the options. Raises ``ValueError`` naming the key and the value at fault.
     """
     if not isinstance(spec, dict):
@@ -136,7 +137,9 @@ def parse_infiltration(spec, shape, closed=None):
     model = spec["model"]
     if not isinstance(model, str) or model not in MODELS:
         raise ValueError(f"infiltration['model']: unknown model {model!r}; expected one of {sorted(MODELS)}")
-    shape = tuple(int(n) for n in shape)
+    shape = tuple(shape)
+    if len(shape) != 2 or not all(isinstance(n, (int, np.integer)) and n > 0 for n in shape):
+        raise ValueError(f"shape: expected the grid's (ny, nx), two positive integers, got {shape!r}")
     if closed is not None:
         closed = np.asarray(closed)
         if closed.shape != shape:
@@ -155,6 +158,7 @@ def parse_infiltration(spec, shape, closed=None):
     for key, unit, low, low_allowed, high in _PARAMETERS[model]:
         arr = _parameter(spec[key], shape, key, unit, closed)
         _check_bounds(arr, key, low, low_allowed, high)
+        arr.flags.writeable = False  # checked once: changed only through a new spec
         parameters[key] = arr
     if model == "horton":
         bad = parameters["final_rate"] > parameters["initial_rate"]
@@ -219,8 +223,8 @@ class Infiltration:
 
     @property
     def parameters(self):
-        """The law's parameters as ``(ny, nx)`` arrays, keyed as in the spec."""
-        return self._parameters
+        """The law's parameters as read-only ``(ny, nx)`` arrays, keyed as in the spec."""
+        return MappingProxyType(self._parameters)
 
     @property
     def cumulative(self):
