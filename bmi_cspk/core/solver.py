@@ -48,6 +48,7 @@ from .boundaries import (
 )
 from .fluxes import flux_scratch
 from .forces import FRICTION_CHEZY, FRICTION_MANNING, FRICTION_NONE, wind_stress
+from .infiltration import Infiltration
 from .limiters import LIMITERS
 from .riemann import RIEMANN_SOLVERS
 from .sampling import point_stencils, sample_points, sample_stage
@@ -341,6 +342,9 @@ class CsphTvd:
         # by comparing this tile's volume with the one its last step left.
         self._external = 0.0
         self._volume_left = self._tile_volume()
+        # Infiltration (``core.infiltration``): a loss after every step, booked on its own.
+        self._infiltration = None
+        self._infiltrated = 0.0
 
     # ------------------------------------------------------------------ setup
     @staticmethod
@@ -383,6 +387,19 @@ class CsphTvd:
         for a, b in ((0, 1), (2, 3)):
             if (self._kinds[a] == PERIODIC) != (self._kinds[b] == PERIODIC):
                 raise ValueError(f"boundaries: periodic must be set on both {SIDES[a]} and {SIDES[b]}")
+
+    @property
+    def infiltration(self):
+        """The :class:`~bmi_cspk.core.infiltration.Infiltration` law that takes
+        water into the ground after every step, or None (no infiltration)."""
+        return self._infiltration
+
+    @infiltration.setter
+    def infiltration(self, law):
+        if law is not None and not (isinstance(law, Infiltration) and law.shape == self.shape):
+            raise ValueError(f"infiltration: expected None or an Infiltration of shape {self.shape}, got {law!r}"
+                             + (f" of shape {law.shape}" if isinstance(law, Infiltration) else ""))
+        self._infiltration = law
 
     @property
     def boundaries(self):
@@ -513,19 +530,20 @@ class CsphTvd:
     def mass_balance(self):
         """Cumulative volume budget [m^3] since construction.
 
-        ``storage = initial + sources + boundary_inflow - boundary_outflow +
-        external_edits`` to round-off, where ``external_edits`` is the net
-        volume that edits of ``depth`` from outside the solver added between
-        steps (BMI ``set_value``, ``s.depth[...] = ...``); ``closure_error``
-        is the residual over the largest term.
+        ``storage = initial + sources + boundary_inflow - boundary_outflow -
+        infiltration + external_edits`` to round-off, where ``infiltration``
+        is the volume the ``infiltration`` law took and ``external_edits`` the
+        net volume that edits of ``depth`` from outside the solver added
+        between steps (BMI ``set_value``, ``s.depth[...] = ...``);
+        ``closure_error`` is the residual over the largest term.
         """
         self._shape_guard()
         self._book_external_edits()
         storage = self.volume()
-        sources, inflow, outflow, external = (float(v) for v in self._global_sum(
-            np.array([self._sources, self._inflow, self._outflow, self._external])))
-        residual = storage - self._initial_volume - sources - inflow + outflow - external
-        scale = max(self._initial_volume, abs(sources), inflow, outflow, abs(external), storage)
+        sources, inflow, outflow, infiltrated, external = (float(v) for v in self._global_sum(
+            np.array([self._sources, self._inflow, self._outflow, self._infiltrated, self._external])))
+        residual = storage - self._initial_volume - sources - inflow + outflow + infiltrated - external
+        scale = max(self._initial_volume, abs(sources), inflow, outflow, infiltrated, abs(external), storage)
         return {
             "storage": storage,
             "initial": self._initial_volume,
@@ -533,6 +551,7 @@ class CsphTvd:
             "boundary_inflow": inflow,
             "boundary_outflow": outflow,
             "external_edits": external,
+            "infiltration": infiltrated,
             "closure_error": abs(residual) / scale if scale > 0.0 else 0.0,
         }
 
@@ -716,6 +735,9 @@ class CsphTvd:
         self._sources += applied_source
         self._inflow += inflow
         self._outflow += outflow
+        if self._infiltration is not None:
+            # after the update, so that the water a cell can lose includes the step's rain and inflow
+            self._infiltrated += self._infiltration.apply(tau, self.depth, self.hu, self.hv, self._open) * dx * dy
         self._volume_left = self._tile_volume()
         self.last_dt = tau
         self.n_steps += 1
