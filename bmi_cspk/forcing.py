@@ -193,17 +193,17 @@ class Hydrograph:
         for label, array in (("time", times), ("value", values)):
             bad = np.flatnonzero(~np.isfinite(array))
             if bad.size:
-                raise ValueError(f"{name}: {label} {array[bad[0]]!r} at point {bad[0]} is not finite")
+                raise ValueError(f"{name}: {label} {float(array[bad[0]])!r} at point {bad[0]} is not finite")
         unsorted = np.flatnonzero(np.diff(times) <= 0.0)
         if unsorted.size:
             i = unsorted[0]
             what = "repeats" if times[i + 1] == times[i] else "goes back from"
-            raise ValueError(f"{name}: times must be strictly increasing; time {times[i + 1]!r} at "
-                             f"point {i + 1} {what} {times[i]!r}")
+            raise ValueError(f"{name}: times must be strictly increasing; time {float(times[i + 1])!r} "
+                             f"at point {i + 1} {what} {float(times[i])!r}")
         if not kind.signed and (values < 0.0).any():
             i = int(np.argmax(values < 0.0))
-            raise ValueError(f"{name}: a {quantity} must be >= 0; got {values[i]!r} at point {i} "
-                             f"(time {times[i]!r})")
+            raise ValueError(f"{name}: a {quantity} must be >= 0; got {float(values[i])!r} at point {i} "
+                             f"(time {float(times[i])!r})")
         self.name = name
         self.quantity = quantity
         self.interpolation = interpolation

@@ -33,13 +33,14 @@ conservative across a change of CRS, so each regridded frame is then scaled
 by one factor so that **its volume equals the reference volume: the volume
 the source frame puts on the DEM's open cells**, ``sum_s r_s a_s``, where
 ``a_s`` is the area (m2, in the DEM's CRS) of source cell ``s`` inside the
-DEM's open cells:
-
-- when the source is in the DEM's CRS and neither grid is rotated, ``a_s`` is
-  exact (products of the overlaps of the cell edges along x and y);
-- otherwise ``a_s`` is a midpoint rule: each DEM cell split into ``refine x
-  refine`` sub-cells, each sub-cell counted in the source cell holding its
-  centre (``refine`` from 1, for a source cell at least four DEM cells wide, to 8).
+DEM's open cells. ``a_s`` is exact for the source cell as the quadrilateral
+of its four corners projected into the DEM's CRS (joined by straight edges,
+where the true projected edges curve slightly): its overlap with each open
+DEM cell, by polygon clipping, once per series. Measured on a
+0.003 degree (240 x 330 m) EPSG:4326 grid over a 50 m UTM DEM: GDAL's average
+alone keeps the volume to 6e-4, a 256-point-per-cell midpoint rule agrees with
+``a_s`` to 1.3e-4 (converging at first order), and the applied volume equals
+the reference to round-off.
 
 Rain on closed cells is not applied (the solver applies no source there) and
 is not in the reference volume; rain on source cells outside the DEM is
