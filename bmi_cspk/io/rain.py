@@ -105,9 +105,15 @@ class RainSeries:
         if resampling not in RESAMPLINGS:
             raise ValueError(f"{name}: resampling must be one of {', '.join(RESAMPLINGS)}; "
                              f"got {resampling!r}")
+        rates = np.array(rates, dtype=np.float64)
+        if rates.ndim != 3:
+            raise ValueError(f"{name}: rates must be (frames, rows, cols); got shape {rates.shape}")
         self.name = name
         self.shape = dem.shape
         self.edges = np.asarray(edges, dtype=np.float64)
+        if self.edges.shape != (rates.shape[0] + 1,):
+            raise ValueError(f"{name}: {rates.shape[0]} frame(s) need {rates.shape[0] + 1} edges; got "
+                             f"{self.edges.shape}")
         self._rates = rates
         self._transform, self._crs = transform, crs
         self._dem = dem
