@@ -48,7 +48,7 @@ def _frames(rows, cols, seed=0):
     return rng.uniform(0.0, 60.0, size=(TIMES.size, rows, cols))
 
 
-def _write_netcdf(path, frames, transform, *, units="mm/h", crs_wkt=None, with_time=True):
+def _write_netcdf(path, frames, transform, *, units="mm/h", crs_wkt=None, with_time=True, bounds=None):
     rows, cols = frames.shape[1:]
     xs = transform.c + transform.a * (np.arange(cols) + 0.5)
     ys = transform.f + transform.e * (np.arange(rows) + 0.5)
@@ -60,6 +60,10 @@ def _write_netcdf(path, frames, transform, *, units="mm/h", crs_wkt=None, with_t
     if crs_wkt:
         attrs["grid_mapping"] = "crs"
     ds = xr.Dataset({"rain": (("time", *names), frames, attrs)}, coords=coords)
+    if bounds is not None:
+        stamps = np.datetime64("2021-07-14T00:00") + np.asarray(bounds).astype("timedelta64[s]")
+        ds["time_bnds"] = (("time", "nv"), stamps)
+        ds["time"].attrs["bounds"] = "time_bnds"
     if crs_wkt:
         ds["crs"] = ((), 0, {"crs_wkt": crs_wkt})
     else:
@@ -167,10 +171,11 @@ def test_lonlat_series_reference_volume_is_close_to_a_fine_quadrature(dem, tmp_p
 
 
 # ----------------------------------------------------------- applied to a solver
-def test_rain_series_into_a_closed_box_stores_its_integral(dem, tmp_path):
+@pytest.mark.parametrize("resampling", ["average", "bilinear"])
+def test_rain_series_into_a_closed_box_stores_its_integral(dem, tmp_path, resampling):
     transform, rows, cols = _lonlat_grid(dem)
     nc = _write_netcdf(tmp_path / "rain.nc", _frames(rows, cols, seed=1), transform)
-    series = RainSeries.from_netcdf(nc, dem, end=900.0)
+    series = RainSeries.from_netcdf(nc, dem, end=900.0, resampling=resampling)
     rng = np.random.default_rng(2)
     bed = rng.uniform(0.0, 0.05, dem.shape)
     solver = CsphTvd(bed, DX, depth=0.1, closed=dem.closed, boundaries="wall")
@@ -234,6 +239,25 @@ def test_time_origin_and_end_of_a_netcdf_series(dem, tmp_path):
     assert series.rate_at(599.0, out).max() == 0.0 and series.frame_index(599.0) == -1
     assert series.next_change(0.0) == 600.0 and series.next_change(1800.0) == np.inf
     assert series.volume(0.0, 600.0) == 0.0
+
+
+def test_cf_time_bounds_give_the_frame_intervals(dem, tmp_path):
+    """Accumulations labelled at the end of their interval, with CF bounds."""
+    transform, rows, cols = _lonlat_grid(dem)
+    frames = _frames(rows, cols)
+    bounds = [[-300, 0], [0, 600], [600, 900]]
+    nc = _write_netcdf(tmp_path / "b.nc", frames, transform, units="mm", bounds=bounds)
+    series = RainSeries.from_netcdf(nc, dem, reference_time="2021-07-14 00:00:00")
+    np.testing.assert_array_equal(series.edges, [-300.0, 0.0, 600.0, 900.0])
+    rates = RainSeries.from_netcdf(_write_netcdf(tmp_path / "r.nc", frames, transform), dem)
+    # 300 s, 600 s and 300 s frames: a depth in mm over 600 s is half the rate of one over 300 s
+    np.testing.assert_allclose(series.frame_volume_rates,
+                               rates.frame_volume_rates * 3600.0 / np.array([300.0, 600.0, 300.0]),
+                               rtol=1e-12)
+    gap = _write_netcdf(tmp_path / "gap.nc", frames, transform, units="mm",
+                        bounds=[[-300, 0], [60, 600], [600, 900]])
+    with pytest.raises(ValueError, match="time bounds are not contiguous"):
+        RainSeries.from_netcdf(gap, dem)
 
 
 def test_parse_rain_series_spec(dem, tmp_path):

@@ -294,13 +294,16 @@ class RainSeries:
         quad, col, row = _candidate_cells(quads, dem.shape)
         keep = open_north_up[row, col]
         quad, col, row = quad[keep], col[keep], row[keep]
-        polygon = quads[quad]
-        for axis, low in ((0, col), (1, row)):
+        # a DEM cell inside its quad is covered whole; only the cells an edge cuts are clipped
+        whole = _cell_inside(quads[quad], col, row)
+        cut = ~whole
+        polygon, cut_col, cut_row = quads[quad[cut]], col[cut], row[cut]
+        for axis, low in ((0, cut_col), (1, cut_row)):
             polygon = _clip(polygon, axis, low, 1.0)
             polygon = _clip(polygon, axis, low + 1, -1.0)
-        x, y = polygon[..., 0], polygon[..., 1]
-        area = 0.5 * np.abs((x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y).sum(axis=1))
-        return np.bincount(quad, weights=area, minlength=rows * cols).reshape(rows, cols) * self._cell_area
+        area = np.bincount(quad[cut], weights=_polygon_area(polygon), minlength=rows * cols)
+        area += np.bincount(quad[whole], minlength=rows * cols)
+        return area.reshape(rows, cols) * self._cell_area
 
 
 def _candidate_cells(quads: np.ndarray, shape) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -316,6 +319,29 @@ def _candidate_cells(quads: np.ndarray, shape) -> tuple[np.ndarray, np.ndarray, 
     quad = np.repeat(np.arange(quads.shape[0]), counts)
     offset = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
     return quad, c0[quad] + offset % width[quad], r0[quad] + offset // width[quad]
+
+
+def _signed_area(polygon: np.ndarray) -> np.ndarray:
+    """Signed areas of polygons (n, m, 2) by the shoelace formula (> 0 counter-clockwise)."""
+    x, y = polygon[..., 0], polygon[..., 1]
+    return 0.5 * (x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y).sum(axis=1)
+
+
+def _polygon_area(polygon: np.ndarray) -> np.ndarray:
+    """Areas of polygons (n, m, 2)."""
+    return np.abs(_signed_area(polygon))
+
+
+def _cell_inside(quads: np.ndarray, col: np.ndarray, row: np.ndarray) -> np.ndarray:
+    """Whether the unit square at (col, row) lies inside its convex quad (n, 4, 2)."""
+    orientation = np.sign(_signed_area(quads))
+    edge = np.roll(quads, -1, axis=1) - quads  # (n, 4 edges, 2)
+    inside = orientation != 0.0
+    for du, dv in ((0, 0), (1, 0), (1, 1), (0, 1)):
+        pu = (col + du)[:, None] - quads[..., 0]
+        pv = (row + dv)[:, None] - quads[..., 1]
+        inside &= (orientation[:, None] * (edge[..., 0] * pv - edge[..., 1] * pu) >= 0.0).all(axis=1)
+    return inside
 
 
 def _clip(polygon: np.ndarray, axis: int, bound: np.ndarray, sign: float) -> np.ndarray:
