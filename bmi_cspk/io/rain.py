@@ -489,7 +489,7 @@ def _north_up(xs: np.ndarray, ys: np.ndarray, data: np.ndarray):
 
 def _to_rates(data: np.ndarray, units: str | None, edges: np.ndarray, name: str) -> np.ndarray:
     """Source frames in m/s from a rate or a per-frame accumulation in ``units``."""
-    if units is None:
+    if not units:
         raise ValueError(f"{name} has no units attribute; give units= (e.g. 'mm/h' or 'mm' per frame)")
     factor, dimension = parse_units(units, f"{name}: units")
     if dimension == QUANTITIES["rate"].dimension:
