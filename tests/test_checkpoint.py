@@ -14,6 +14,7 @@ import rasterio
 
 from bmi_cspk import cli
 from bmi_cspk.cli import main
+from bmi_cspk.core.infiltration import Infiltration
 from bmi_cspk.core.solver import CHECKPOINT_VERSION, CsphTvd, read_checkpoint_extra
 
 STATE = ("depth", "hu", "hv")
@@ -25,7 +26,8 @@ OPTIONS = ("dx", "dy", "courant", "limiter", "riemann", "gravity", "coriolis", "
 
 def _solver(friction="manning"):
     """A run that exercises every part of the state: a wet/dry front, closed
-    cells, an inflow and an open side, rain and a sink, wind, Coriolis."""
+    cells, an inflow and an open side, rain and a sink, wind, Coriolis, and
+    Horton infiltration with a raster parameter (its ponded time is state)."""
     ny, nx = 9, 16
     x = np.arange(nx) * 2.0
     bed = np.tile(0.02 * x, (ny, 1)) + 0.05 * np.sin(np.arange(ny))[:, None]
@@ -40,6 +42,8 @@ def _solver(friction="manning"):
     s.source[:, : nx // 2] = 2e-5
     s.source[:, nx // 2:] = -1e-6
     s.force_x[...] = 1e-4
+    s.infiltration = Infiltration({"model": "horton", "initial_rate": np.linspace(1e-5, 4e-5, nx) * np.ones((ny, 1)),
+                                   "final_rate": 2e-6, "decay": 0.05}, s.shape, closed=closed)
     return s
 
 
@@ -69,6 +73,9 @@ def test_saved_and_loaded_run_continues_bit_for_bit(tmp_path, friction):
     assert _steps_until(resumed, target) == _steps_until(whole, target)
     for name in STATE:
         assert np.array_equal(getattr(resumed, name), getattr(whole, name)), name
+    for name in ("cumulative", "ponded_time"):
+        assert np.array_equal(getattr(resumed.infiltration, name), getattr(whole.infiltration, name)), name
+    assert resumed.mass_balance["infiltration"] > 0.0
     assert (resumed.time, resumed.n_steps, resumed.last_dt) == (whole.time, whole.n_steps, whole.last_dt)
     assert resumed.mass_balance == whole.mass_balance
     assert resumed.mass_balance["closure_error"] < 1e-14

@@ -48,7 +48,7 @@ from types import MappingProxyType
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["CONSTANT", "GREEN_AMPT", "HORTON", "MODELS", "Infiltration", "parse_infiltration"]
+__all__ = ["CONSTANT", "GREEN_AMPT", "HORTON", "MODELS", "PARAMETER_NAMES", "Infiltration", "parse_infiltration"]
 
 CONSTANT, HORTON, GREEN_AMPT = 0, 1, 2
 MODELS = {"constant": CONSTANT, "horton": HORTON, "green_ampt": GREEN_AMPT}
@@ -64,6 +64,8 @@ _PARAMETERS = {
                    ("suction_head", "m", 0.0, True, math.inf),
                    ("moisture_deficit", "-", 0.0, True, 1.0)),
 }
+#: Each law's parameter names, in the kernel's order.
+PARAMETER_NAMES = {model: tuple(p[0] for p in params) for model, params in _PARAMETERS.items()}
 # Each law's switches and their defaults.
 _OPTIONS = {"constant": {}, "horton": {}, "green_ampt": {"ponded_head": False}}
 

@@ -48,6 +48,7 @@ from .boundaries import (
 )
 from .fluxes import flux_scratch
 from .forces import FRICTION_CHEZY, FRICTION_MANNING, FRICTION_NONE, wind_stress
+from .infiltration import PARAMETER_NAMES as INFILTRATION_PARAMETERS
 from .infiltration import Infiltration
 from .limiters import LIMITERS
 from .riemann import RIEMANN_SOLVERS
@@ -67,8 +68,10 @@ CHECKPOINT_VERSION = 1
 _CHECKPOINT_FIELDS = ("bed", "depth", "hu", "hv", "closed", "source", "force_x", "force_y",
                       "manning_n", "wind_stress_x", "wind_stress_y")
 _FRICTION_NAMES = {FRICTION_NONE: "none", FRICTION_MANNING: "manning", FRICTION_CHEZY: "chezy"}
-# Keys of a checkpoint's extra arrays (``save(extra=...)``) carry this prefix.
+# Keys of a checkpoint's extra arrays (``save(extra=...)``) carry this prefix,
+# those of the infiltration law's parameters and state the other.
 _EXTRA_PREFIX = "extra."
+_INFILTRATION_PREFIX = "infiltration."
 
 
 def _as_field(value, shape, name, *, allow_nan=None):
@@ -790,10 +793,18 @@ class CsphTvd:
         """The arrays of a checkpoint of this run (``None`` off the root of a
         decomposed run); collective."""
         names = _CHECKPOINT_FIELDS + (("chezy",) if self._fric_kind == FRICTION_CHEZY else ())
+        per_cell = {name: getattr(self, name) for name in names}
+        law = self._infiltration
+        if law is not None:
+            # the law's parameter rasters and its state (F, and Horton's ponded time)
+            per_cell.update({_INFILTRATION_PREFIX + key: value for key, value in law.parameters.items()})
+            per_cell[_INFILTRATION_PREFIX + "cumulative"] = law.cumulative
+            if law.model == "horton":
+                per_cell[_INFILTRATION_PREFIX + "ponded_time"] = law.ponded_time
         self._book_external_edits()
         budget = self._global_sum(np.array([self._sources, self._inflow, self._outflow,
-                                            self._external]))
-        fields = self._whole(*(getattr(self, name) for name in names))
+                                            self._external, self._infiltrated]))
+        fields = self._whole(*per_cell.values())
         if fields is None:
             return None
         shape = fields[0].shape
@@ -801,8 +812,9 @@ class CsphTvd:
                     dx=self.dx, dy=self.dy, courant=self.courant, limiter=self.limiter,
                     riemann=self.riemann, gravity=self.gravity, coriolis=self.coriolis,
                     viscosity=self.viscosity, dry_depth=self.dry_depth,
-                    friction=_FRICTION_NAMES[self._fric_kind])
-        arrays = dict(zip(names, fields))
+                    friction=_FRICTION_NAMES[self._fric_kind],
+                    infiltration=None if law is None else dict(model=law.model, **law.options))
+        arrays = dict(zip(per_cell, fields))
         arrays.update(
             meta=np.array(json.dumps(meta)),
             boundary_kinds=self._kinds.copy(), boundary_q=self._bc_q.copy(),
@@ -868,7 +880,16 @@ class CsphTvd:
         solver.time, solver.last_dt = (float(v) for v in arrays["clock"])
         solver.n_steps = int(arrays["n_steps"])
         (solver._initial_volume, solver._sources, solver._inflow, solver._outflow,
-         solver._external) = (float(v) for v in arrays["budget"])
+         solver._external, solver._infiltrated) = (float(v) for v in arrays["budget"])
+        law = meta["infiltration"]
+        if law is not None:
+            state = {key[len(_INFILTRATION_PREFIX):]: value for key, value in arrays.items()
+                     if key.startswith(_INFILTRATION_PREFIX)}
+            cumulative, ponded_time = state.pop("cumulative"), state.pop("ponded_time", None)
+            solver.infiltration = Infiltration({**law, **state}, solver.shape, closed=solver.closed)
+            solver.infiltration.cumulative[...] = cumulative
+            if ponded_time is not None:
+                solver.infiltration.ponded_time[...] = ponded_time
         solver._volume_left = solver._tile_volume()
         return solver
 
@@ -903,7 +924,12 @@ def _read_checkpoint(path):
     shape = tuple(meta["shape"])
     names = _CHECKPOINT_FIELDS + (("chezy",) if meta["friction"] == "chezy" else ())
     sizes = {"boundary_kinds": (4,), "boundary_q": (4,), "boundary_h": (4,), "clock": (2,),
-             "n_steps": (), "budget": (5,), **dict.fromkeys(names, shape)}
+             "n_steps": (), "budget": (6,), **dict.fromkeys(names, shape)}
+    law = meta.get("infiltration")
+    if law is not None:
+        names = (*INFILTRATION_PARAMETERS[law["model"]], "cumulative",
+                 *(("ponded_time",) if law["model"] == "horton" else ()))
+        sizes.update({_INFILTRATION_PREFIX + name: shape for name in names})
     for name, expected in sizes.items():
         if name not in arrays or arrays[name].shape != expected:
             got = arrays[name].shape if name in arrays else "missing"

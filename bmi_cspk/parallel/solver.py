@@ -30,6 +30,8 @@ import numpy as np
 
 from ..core.boundaries import PERIODIC, SOUTH, WEST, G
 from ..core.forces import FRICTION_MANNING
+from ..core.infiltration import PARAMETER_NAMES as INFILTRATION_PARAMETERS
+from ..core.infiltration import Infiltration
 from ..core.solver import CsphTvd
 from ._mpi import MPI
 from .decomposition import decompose
@@ -181,19 +183,30 @@ class DistributedCsphTvd(CsphTvd):
         tile = cls(*args, comm=comm, layout=layout, root=root, **options)
         for name in _INPUTS:
             getattr(tile, name)[...] = tile.scatter(getattr(solver, name) if comm.rank == root else None)
+        law = solver.infiltration if comm.rank == root else None
+        spec = comm.bcast(None if law is None else dict(model=law.model, **law.options), root=root)
+        if spec is not None:
+            # each tile takes its part of the law's rasters and of its state
+            for key in INFILTRATION_PARAMETERS[spec["model"]]:
+                spec[key] = tile.scatter(law.parameters[key] if comm.rank == root else None)
+            tile.infiltration = Infiltration(spec, tile.shape, closed=tile.closed)
+            tile.infiltration.cumulative[...] = tile.scatter(law.cumulative if comm.rank == root else None)
+            if spec["model"] == "horton":
+                tile.infiltration.ponded_time[...] = tile.scatter(
+                    law.ponded_time if comm.rank == root else None)
         clock = budget = None
         if comm.rank == root:
             clock = solver.time, solver.last_dt, solver.n_steps
             solver._book_external_edits()  # edits of depth since its last step
             budget = (solver._initial_volume, solver._sources, solver._inflow, solver._outflow,
-                      solver._external)
+                      solver._external, solver._infiltrated)
         tile.time, tile.last_dt, tile.n_steps = comm.bcast(clock, root=root)
         initial, *running = comm.bcast(budget, root=root)
         # The budget's running terms are summed over tiles when read: the
         # root's tile carries the serial run's.
         tile._initial_volume = initial
-        tile._sources, tile._inflow, tile._outflow, tile._external = (
-            running if comm.rank == root else (0.0, 0.0, 0.0, 0.0))
+        tile._sources, tile._inflow, tile._outflow, tile._external, tile._infiltrated = (
+            running if comm.rank == root else (0.0, 0.0, 0.0, 0.0, 0.0))
         return tile
 
     @classmethod
