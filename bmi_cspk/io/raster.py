@@ -28,6 +28,8 @@ from rasterio.warp import Resampling, calculate_default_transform
 from rasterio.warp import reproject as _warp
 from rasterio.warp import transform as _warp_points
 
+from .atomic import replaced_atomically
+
 logger = logging.getLogger("bmi_cspk")
 
 #: CRS assumed for a raster without CRS whose geotransform looks like degrees
@@ -217,7 +219,7 @@ def read_dem(path, *, reproject=None, band=1) -> DEM:
     FileNotFoundError
         The file does not exist.
     ValueError
-        Unreadable format, bad band, rotated/sheared or missing
+        Unreadable format or data (a truncated file), bad band, rotated/sheared or missing
         georeferencing, degrees (without ``reproject="utm"``), non-metre
         projected units, or every cell NODATA.
     """
@@ -241,7 +243,11 @@ def read_dem(path, *, reproject=None, band=1) -> DEM:
                              f"warp it to a north-up grid first (gdalwarp)")
         if transform == Affine.identity() and crs is None:
             raise ValueError(f"{path} has no georeferencing (no geotransform and no CRS)")
-        data = ds.read(band, masked=True)
+        try:
+            data = ds.read(band, masked=True)
+        except RasterioIOError as err:  # GDAL's own reason is the cause: "Read failed" names no file
+            raise ValueError(f"cannot read the data of {path}: the file is truncated or corrupt "
+                             f"({err.__cause__ or err})") from err
         nodata = ds.nodata
 
     values = data.astype(np.float64).filled(np.nan)
@@ -305,11 +311,14 @@ def _dem_from_file_grid(values, transform: Affine, crs, nodata, path: Path) -> D
                      source=str(path))
 
 
-def write_geotiff(path, array, dem: DEM, *, nodata=-9999.0, description=None) -> Path:
+def write_geotiff(path, array, dem: DEM, *, nodata=-9999.0, description=None, tags=None) -> Path:
     """Write a south-up ``(ny, nx)`` array as a north-up float64 GeoTIFF on ``dem``'s grid.
 
     The file gets ``dem``'s CRS and geotransform; closed cells and NaN values
-    are written as ``nodata``. Returns the path written.
+    are written as ``nodata``. ``description`` names the band, ``tags`` (a
+    mapping) become dataset metadata. The file is written beside ``path`` and
+    renamed over it (:func:`~bmi_cspk.io.atomic.replaced_atomically`), so
+    ``path`` is never half written. Returns the path written.
     """
     path = Path(path)
     if not path.parent.is_dir():
@@ -325,8 +334,10 @@ def write_geotiff(path, array, dem: DEM, *, nodata=-9999.0, description=None) ->
     profile = dict(driver="GTiff", width=dem.shape[1], height=dem.shape[0], count=1,
                    dtype="float64", crs=dem.crs, transform=dem.transform, nodata=nodata,
                    compress="deflate", predictor=3)
-    with rasterio.open(path, "w", **profile) as ds:
+    with replaced_atomically(path) as partial, rasterio.open(partial, "w", **profile) as ds:
         ds.write(out, 1)
         if description is not None:
             ds.set_band_description(1, description)
+        if tags:
+            ds.update_tags(**tags)
     return path
