@@ -19,6 +19,15 @@ A mistake in the input (a missing file, an unknown key, a bad value, a DEM in
 degrees, a domain without a single valid cell) ends the command with exit
 status 2 and one line ``cspk: error: <message>`` on stderr.
 
+Interrupting ``cspk run``: SIGINT (Ctrl-C) or SIGTERM lets the current step
+finish, records the time reached (NetCDF record, maps, budget row) and ends
+with exit status 130 or 143 (128 + the signal) and a line saying so; a second
+signal acts at once. As every record rewrites the maps and the budget (each
+file replaced whole), even SIGKILL leaves those of the last record. Under
+``mpiexec``, which passes the signal to every rank, all ranks stop after the
+same step; an error on any rank aborts the whole job
+(:func:`bmi_cspk.parallel.launch.abort_on_error`).
+
 ``cspk run`` configuration
 --------------------------
 The keys of :mod:`bmi_cspk.config` (``dem`` or ``grid``, ``initial``,
@@ -54,18 +63,20 @@ here) and three more:
     * ``path``: the CF NetCDF file of depth, stage, u, v (default
       ``<config name>.nc``); relative paths are resolved against the
       config's folder and missing folders are created;
-    * ``interval``: seconds between NetCDF records (default a tenth of
+    * ``interval``: seconds between records (default a tenth of
       ``end_time``); records are written at 0, every ``interval`` and at
-      ``end_time``;
+      ``end_time``, at most :data:`MAX_RECORDS` after 0;
     * ``maps``: the flood maps written as GeoTIFFs ``<path stem>_<name>.tif``
       beside the NetCDF file, any of ``max_depth``, ``max_speed``,
       ``arrival_time``, ``final_depth``, ``hazard`` (default all; ``[]`` for
       none). Maps are updated after **every** step, so maxima and arrival
-      times are exact to the step, not sampled at output times;
+      times are exact to the step, not sampled at output times, and written
+      at every record (tagged ``time_s``);
     * ``wet_threshold``: depth (m) above which a cell counts as flooded for
       ``arrival_time`` (default 0.01).
 
-    The volume budget at each record goes to ``<path stem>_budget.csv``.
+    The volume budget at each record goes to ``<path stem>_budget.csv``,
+    rewritten at every record like the maps (:class:`RunOutputs`).
 ``reproject``
     ``utm`` warps a DEM in geographic degrees (or in another CRS) to the
     WGS 84 UTM zone of its centre (see :func:`bmi_cspk.io.read_dem`).
@@ -76,10 +87,11 @@ here) and three more:
 from __future__ import annotations
 
 import argparse
-import contextlib
 import logging
 import math
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -100,6 +112,7 @@ from bmi_cspk.config import (
 )
 from bmi_cspk.core.solver import landing_step
 from bmi_cspk.io import DEM, FloodMaps, NetCDFWriter, write_geotiff
+from bmi_cspk.io.atomic import replaced_atomically
 from bmi_cspk.io.maps import MAPS
 from bmi_cspk.parallel.launch import mpi_world_size
 
@@ -107,12 +120,15 @@ __all__ = [
     "EXTRA_KEYS",
     "OutputSpec",
     "RainSpec",
+    "RunOutputs",
     "RunSummary",
     "Simulation",
+    "StopOnSignal",
     "main",
     "parse_output",
     "parse_rain",
     "parse_reproject",
+    "record_times",
     "run_config",
 ]
 
@@ -124,6 +140,8 @@ OUTPUT_KEYS = ("path", "interval", "maps", "wet_threshold")
 #: Columns of the volume budget (``Simulation.budget``, ``*_budget.csv``), all m3 but the last.
 BUDGET_COLUMNS = ("time_s", "storage_m3", "sources_m3", "boundary_inflow_m3",
                   "boundary_outflow_m3", "closure_error")
+#: The most records (NetCDF time steps, budget rows) a run may take: each one writes every output.
+MAX_RECORDS = 100_000
 # Two times closer than this fraction of the larger (or than this many seconds
 # near 0) are the same time: s.time + (t - s.time) can miss t by an ulp.
 _TIME_TOLERANCE = 1e-9
@@ -279,6 +297,24 @@ EXTRA_KEYS: Mapping[str, Callable[[Any, str, Path], Any]] = {
 
 
 # ------------------------------------------------------------------- simulation
+def record_times(end_time: float, interval: float) -> list[float]:
+    """The record times of a run: 0, every ``interval`` [s] and ``end_time``.
+
+    Raises a ValueError naming ``output.interval`` when they would be more
+    than :data:`MAX_RECORDS` (an interval of 1e-9 s would make billions).
+    """
+    count = end_time / interval * (1.0 + _TIME_TOLERANCE)
+    if not count < MAX_RECORDS + 1:  # at most MAX_RECORDS after t = 0; also refuses inf and NaN
+        raise ValueError(f"output.interval {interval:g} s makes {count:.3g} records up to end_time "
+                         f"{end_time:g} s, more than the {MAX_RECORDS} allowed; choose an interval of "
+                         f"at least {end_time / MAX_RECORDS:.3g} s")
+    times = [k * interval for k in range(math.floor(count) + 1)]
+    if not _reached(times[-1], end_time):
+        times.append(end_time)
+    times[-1] = end_time
+    return times
+
+
 class _RainForcing:
     """Writes a :class:`RainSpec` into a solver's ``source`` before each step."""
 
@@ -328,6 +364,10 @@ class RunSummary:
     max_depth: float
     max_depth_at: tuple[float, float]
     files: list[Path] = field(default_factory=list)
+    #: Where a stop request (SIGINT, SIGTERM) ended the run early: the model time
+    #: reached [s] and the signal's name; None and "" for a run that reached ``end_time``.
+    stopped_at: float | None = None
+    stopped_by: str = ""
 
     @property
     def cell_updates_per_s(self) -> float:
@@ -346,7 +386,7 @@ class RunSummary:
         lines = [
             f"  grid            {nx} x {ny} cells of {self.dx:g} x {self.dy:g} m "
             f"({self.open_cells} open)",
-            f"  simulated       {self.end_time:g} s in {self.steps} steps "
+            f"  simulated       {self._simulated()} in {self.steps} steps "
             f"(dt {self.dt_range[0]:.3g} .. {self.dt_range[1]:.3g} s)",
             f"  volume budget   initial {budget['initial']:.6g} + sources {budget['sources']:.6g}"
             f" + inflow {budget['boundary_inflow']:.6g} - outflow "
@@ -362,13 +402,20 @@ class RunSummary:
         lines += [f"  wrote           {path}" for path in self.files]
         return lines
 
+    def _simulated(self) -> str:
+        if self.stopped_at is None:
+            return f"{self.end_time:g} s"
+        return f"{self.stopped_at:g} s of {self.end_time:g} s (stopped by {self.stopped_by})"
+
 
 class Simulation:
     """Runs a solver to ``end_time`` with rain, NetCDF records and flood maps.
 
-    Records (NetCDF, volume budget, ``on_output`` callbacks) are taken at 0,
-    every ``interval`` seconds and at ``end_time``; the steps land on those
-    times exactly. The flood maps are updated after every step.
+    Records (volume budget, the files of :class:`RunOutputs`, ``on_output``
+    callbacks) are taken at 0, every ``interval`` seconds and at ``end_time``;
+    the steps land on those times exactly. The flood maps are updated after
+    every step. A stop request (see :meth:`run`) ends the run after the
+    current step with one more record, at the time reached.
 
     ``solver`` may be one rank's tile of a decomposed run
     (:class:`bmi_cspk.parallel.DistributedCsphTvd`, under ``mpiexec``): the
@@ -383,12 +430,7 @@ class Simulation:
         self.solver = solver
         self.domain = domain
         self.end_time = float(end_time)
-        count = math.floor(self.end_time / interval * (1.0 + _TIME_TOLERANCE))
-        times = [k * interval for k in range(count + 1)]
-        if not _reached(times[-1], self.end_time):
-            times.append(self.end_time)
-        times[-1] = self.end_time
-        self.output_times = times
+        self.output_times = record_times(self.end_time, interval)
         self.tiled = hasattr(solver, "gather")
         self.is_root = not self.tiled or solver.comm.rank == solver.root
         self.rain = None if rain is None else _RainForcing(rain, domain)
@@ -400,6 +442,8 @@ class Simulation:
         self._v = np.zeros(solver.shape)
         self._dt_range = [math.inf, 0.0]
         self._cfl_known = False
+        #: The stop request that ended :meth:`run` early (a signal number), 0 if none.
+        self.stopped_by = 0
 
     @property
     def budget(self) -> np.ndarray:
@@ -419,18 +463,22 @@ class Simulation:
             return arrays[0] if len(arrays) == 1 else arrays
         return self.solver.gather(*arrays)
 
-    def _record(self, t: float, writer, on_output) -> None:
-        s = self.solver
-        u, v = self.velocity()
-        fields = self.whole(s.depth, s.stage, u, v)
-        if writer is not None and self.is_root:
-            writer.write(t, *fields)
-        mb = s.mass_balance
+    def _record(self, t: float, outputs, on_output) -> None:
+        mb = self.solver.mass_balance
         row = [t, mb["storage"], mb["sources"], mb["boundary_inflow"], mb["boundary_outflow"],
                mb["closure_error"]]
         self._budget_rows.append(row)
+        if outputs is not None:
+            outputs.write(t)
         if on_output is not None:
             on_output(self, t)
+
+    def _stop_requested(self, stop) -> bool:
+        """Whether ``stop()`` asks to stop on any rank; every rank learns the
+        largest request, so all of them stop after the same step."""
+        # the solver's reduction hook: the value itself for one tile, an Allreduce MAX over tiles
+        self.stopped_by = int(self.solver._global_max(float(stop())))
+        return self.stopped_by > 0
 
     def _step(self, target: float) -> None:
         s = self.solver
@@ -446,13 +494,19 @@ class Simulation:
         u, v = self.velocity()
         self.maps.update(s.time, s.depth, u, v)
 
-    def run(self, *, writer: NetCDFWriter | None = None, progress: bool | None = None,
-            on_output: Callable[[Simulation, float], None] | None = None) -> RunSummary:
-        """Run to ``end_time``; returns the :class:`RunSummary`.
+    def run(self, *, outputs: RunOutputs | None = None, progress: bool | None = None,
+            on_output: Callable[[Simulation, float], None] | None = None,
+            stop: Callable[[], int] | None = None) -> RunSummary:
+        """Run to ``end_time``; returns the :class:`RunSummary` (None on the
+        other ranks of a decomposed run).
 
+        ``outputs.write(t)`` (a :class:`RunOutputs`) and then
+        ``on_output(simulation, t)`` are called at each record time ``t``.
         ``progress``: True shows a progress bar on stderr, None shows it only
-        when stderr is a terminal, False never. ``on_output(simulation, t)``
-        is called at each record time ``t``.
+        when stderr is a terminal, False never. ``stop()``, asked after every
+        step, returns a positive number (a signal's, see :class:`StopOnSignal`)
+        to end the run there: the time reached becomes the last record, and
+        :attr:`stopped_by` and the summary say so.
         """
         from tqdm import tqdm
 
@@ -460,7 +514,7 @@ class Simulation:
         start_steps, start = s.n_steps, time.perf_counter()
         u, v = self.velocity()
         self.maps.update(s.time, s.depth, u, v)
-        self._record(self.output_times[0], writer, on_output)
+        self._record(self.output_times[0], outputs, on_output)
         disable = {True: False, None: None, False: True}[progress]  # None: only on a terminal
         disable = disable if self.is_root else True
         bar = tqdm(total=self.end_time, disable=disable, unit="s",
@@ -481,7 +535,11 @@ class Simulation:
                         bar.set_postfix_str(
                             f"steps={s.n_steps - start_steps}, dt={s.last_dt:.3g} s, "
                             f"volume error={s.mass_balance['closure_error']:.1e}", refresh=False)
-                self._record(target, writer, on_output)
+                    if stop is not None and self._stop_requested(stop):
+                        break
+                self._record(target if _reached(s.time, target) else s.time, outputs, on_output)
+                if self.stopped_by:
+                    break
         wall = time.perf_counter() - start
         max_depth = self.whole(self.maps.max_depth)
         mass_balance = s.mass_balance
@@ -495,71 +553,186 @@ class Simulation:
             steps=s.n_steps - start_steps, dt_range=tuple(self._dt_range), wall_s=wall,
             first_step_s=first_step or 0.0,
             mass_balance=mass_balance, max_depth=float(depth[j, i]),
-            max_depth_at=(float(self.domain.x[i]), float(self.domain.y[j])))
+            max_depth_at=(float(self.domain.x[i]), float(self.domain.y[j])),
+            stopped_at=s.time if self.stopped_by else None, stopped_by=_signal_name(self.stopped_by))
 
-    def write_maps(self, directory: Path, prefix: str, names: Sequence[str]) -> list[Path]:
-        """Write the flood maps ``names`` as ``<directory>/<prefix><name>.tif``."""
+    def write_maps(self, directory: Path, prefix: str, names: Sequence[str], *,
+                   time: float | None = None) -> list[Path]:
+        """Write the flood maps ``names`` as ``<directory>/<prefix><name>.tif``,
+        each replaced whole (written beside, then renamed) and tagged
+        ``time_s``: ``time`` [s], by default that of the maps' last update."""
         maps = [self.whole(getattr(self.maps, name)) for name in names]
         if not self.is_root:
             return []
+        tags = {"time_s": repr(self.maps.time if time is None else float(time))}
         return [write_geotiff(directory / f"{prefix}{name}.tif", array, self.domain,
-                              description=MAPS[name])
+                              description=MAPS[name], tags=tags)
                 for name, array in zip(names, maps)]
 
     def write_budget(self, path: Path) -> Path:
-        """Write the volume budget of each record as CSV."""
-        np.savetxt(path, self.budget, delimiter=",", header=",".join(BUDGET_COLUMNS),
-                   comments="", fmt="%.17g")
+        """Write the volume budget of each record as CSV, replacing ``path``
+        whole (written beside, then renamed)."""
+        with replaced_atomically(path) as partial:
+            np.savetxt(partial, self.budget, delimiter=",", header=",".join(BUDGET_COLUMNS),
+                       comments="", fmt="%.17g")
         return path
 
 
+class RunOutputs:
+    """The files of a run, all brought up to date at every record by :meth:`write`.
+
+    ``<nc_path>`` (the NetCDF, see :class:`~bmi_cspk.io.NetCDFWriter`) gets
+    the record appended; the flood maps ``<stem>_<name>.tif`` (tagged with
+    their time) and ``<stem>_budget.csv`` are rewritten, each replaced whole.
+    A run ended at any moment, even by SIGKILL, so leaves whole files that
+    hold a record reached. Collective under MPI (only the root rank writes);
+    use as a context manager or call :meth:`close`.
+    """
+
+    def __init__(self, simulation: Simulation, nc_path: Path, maps: Sequence[str], *,
+                 config_text: str | None = None):
+        self.simulation = simulation
+        self.map_names = tuple(maps)
+        self.nc_path = Path(nc_path)
+        self.prefix = f"{self.nc_path.stem}_"
+        self.budget_path = self.nc_path.parent / f"{self.prefix}budget.csv"
+        self._netcdf = None
+        if simulation.is_root:
+            self.nc_path.parent.mkdir(parents=True, exist_ok=True)
+            self._netcdf = NetCDFWriter(self.nc_path, simulation.domain, config=config_text)
+
+    @property
+    def paths(self) -> list[Path]:
+        """Every file written: the NetCDF, the maps, the budget."""
+        maps = [self.nc_path.parent / f"{self.prefix}{name}.tif" for name in self.map_names]
+        return [self.nc_path, *maps, self.budget_path]
+
+    def write(self, t: float) -> None:
+        """Write every output for the record at ``t`` [s] (the simulation's
+        budget has its row already). Collective."""
+        sim = self.simulation
+        s = sim.solver
+        fields = sim.whole(s.depth, s.stage, *sim.velocity())
+        if self._netcdf is not None:
+            self._netcdf.write(t, *fields)
+        sim.write_maps(self.nc_path.parent, self.prefix, self.map_names, time=t)
+        if sim.is_root:
+            sim.write_budget(self.budget_path)
+
+    def close(self) -> None:
+        """Close the NetCDF file (idempotent)."""
+        if self._netcdf is not None:
+            self._netcdf.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _signal_name(number: int) -> str:
+    if not number:
+        return ""
+    try:
+        return signal.Signals(number).name
+    except ValueError:
+        return f"signal {number}"
+
+
+class StopOnSignal:
+    """While active (a context manager), SIGINT and SIGTERM ask a run to stop
+    after the current step instead of ending the process.
+
+    Pass the instance as ``stop`` to :meth:`Simulation.run` (or
+    :func:`run_config`): it returns the number of the signal received, 0
+    before any. The first signal puts back the handlers there were before, so
+    a second one acts at once (``KeyboardInterrupt``, termination). A signal
+    the parent process set to be ignored (a background job of a script) stays
+    ignored. Only the main thread can set handlers; elsewhere this does nothing.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.received = 0
+        self._previous: dict[int, Any] = {}
+
+    def __call__(self) -> int:
+        return self.received
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for number in self.SIGNALS:
+                previous = signal.getsignal(number)
+                if previous is not signal.SIG_IGN:
+                    # None: a handler set outside Python, put back as the default
+                    self._previous[number] = signal.SIG_DFL if previous is None else previous
+                    signal.signal(number, self._handle)
+        return self
+
+    def _handle(self, number, frame) -> None:
+        self.received = number
+        self._restore()
+
+    def _restore(self) -> None:
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+        self._previous.clear()
+
+    def __exit__(self, *exc):
+        self._restore()
+
+
 def run_config(path: str | Path, *, progress: bool | None = None,
-               on_output: Callable[[Simulation, float], None] | None = None
-               ) -> tuple[Simulation, RunSummary]:
-    """Run the simulation the YAML config ``path`` describes; write its outputs.
+               on_output: Callable[[Simulation, float], None] | None = None,
+               stop: Callable[[], int] | None = None) -> tuple[Simulation, RunSummary]:
+    """Run the simulation the YAML config ``path`` describes; write its
+    outputs (:class:`RunOutputs`, brought up to date at every record).
 
     Returns the finished :class:`Simulation` and its :class:`RunSummary`
-    (whose ``files`` lists what was written). ``progress`` and ``on_output``
-    are passed to :meth:`Simulation.run`.
+    (whose ``files`` lists what was written). ``progress``, ``on_output`` and
+    ``stop`` are passed to :meth:`Simulation.run`.
     """
     config = load_config(path, extra_keys=EXTRA_KEYS)
     if config.end_time == sys.float_info.max:
         raise ValueError(f"{config.source}: end_time is required for a run (model time in s)")
+    try:  # before any slow work, and on every rank alike
+        record_times(config.end_time, _record_interval(config))
+    except ValueError as error:
+        raise ValueError(f"{config.source}: {error}") from None
     domain = load_domain(config, reproject=config.extra.get("reproject"))
     if mpi_world_size() > 1:
-        return _run_distributed(config, domain, progress=progress, on_output=on_output)
+        return _run_distributed(config, domain, progress=progress, on_output=on_output, stop=stop)
     solver = build_solver(config, domain)
-    return _run(config, domain, solver, progress=progress, on_output=on_output)
+    return _run(config, domain, solver, progress=progress, on_output=on_output, stop=stop)
 
 
-def _run_distributed(config, domain, *, progress, on_output):
+def _run_distributed(config, domain, *, progress, on_output, stop):
     """``run_config`` under ``mpiexec -n K``: one tile per rank; only the root
     rank writes files and gets a summary (``None`` elsewhere)."""
     from bmi_cspk.parallel.launch import abort_on_error, build_distributed_solver
 
     with abort_on_error():
         solver = build_distributed_solver(config, domain)
-        return _run(config, domain, solver, progress=progress, on_output=on_output)
+        return _run(config, domain, solver, progress=progress, on_output=on_output, stop=stop)
 
 
-def _run(config, domain, solver, *, progress, on_output):
+def _record_interval(config) -> float:
+    """``output.interval``, by default a tenth of ``end_time``."""
+    return config.extra.get("output", OutputSpec()).interval or config.end_time / 10.0
+
+
+def _run(config, domain, solver, *, progress, on_output, stop):
     output = config.extra.get("output", OutputSpec())
     nc_path = output.path or config.base_dir / f"{config.source.stem}.nc"
-    interval = output.interval or config.end_time / 10.0
-    simulation = Simulation(solver, domain, end_time=config.end_time, interval=interval,
+    simulation = Simulation(solver, domain, end_time=config.end_time, interval=_record_interval(config),
                             rain=config.extra.get("rain"), wet_threshold=output.wet_threshold)
-    if simulation.is_root:
-        nc_path.parent.mkdir(parents=True, exist_ok=True)
-        writer = NetCDFWriter(nc_path, domain, config=config.source.read_text(encoding="utf-8"))
-    else:
-        writer = contextlib.nullcontext()
-    with writer as nc:
-        summary = simulation.run(writer=nc, progress=progress, on_output=on_output)
-    stem = nc_path.stem
-    maps = simulation.write_maps(nc_path.parent, f"{stem}_", output.maps)
+    config_text = config.source.read_text(encoding="utf-8") if simulation.is_root else None
+    with RunOutputs(simulation, nc_path, output.maps, config_text=config_text) as outputs:
+        summary = simulation.run(outputs=outputs, progress=progress, on_output=on_output, stop=stop)
     if summary is not None:
-        summary.files = [nc_path, *maps,
-                         simulation.write_budget(nc_path.parent / f"{stem}_budget.csv")]
+        summary.files = outputs.paths
     return simulation, summary
 
 
@@ -570,10 +743,15 @@ def _print_summary(title: str, summary: RunSummary) -> None:
 
 
 def _cmd_run(args) -> int:
-    _, summary = run_config(args.config, progress=_progress(args))
+    with StopOnSignal() as stop:
+        simulation, summary = run_config(args.config, progress=_progress(args), stop=stop)
     if summary is not None:  # None on the other ranks of an MPI run
         _print_summary(f"cspk run: {args.config}", summary)
-    return 0
+        if simulation.stopped_by:
+            logger.warning("interrupted by %s at t = %g s; the outputs hold that time",
+                           summary.stopped_by, summary.stopped_at)
+    # the shell's status of a process ended by that signal
+    return 128 + simulation.stopped_by if simulation.stopped_by else 0
 
 
 def _cmd_demo(args) -> int:
