@@ -22,6 +22,7 @@ _LAZY = {
     "DistributedCsphTvd": "bmi_cspk.parallel.solver",
     "HaloExchange": "bmi_cspk.parallel.halo",
     "abort_on_error": "bmi_cspk.parallel.launch",
+    "abort_on_uncaught_error": "bmi_cspk.parallel.launch",
     "build_distributed_solver": "bmi_cspk.parallel.launch",
     "mpi_world_size": "bmi_cspk.parallel.launch",
 }

@@ -8,7 +8,7 @@ import os
 import sys
 import traceback
 
-__all__ = ["abort_on_error", "build_distributed_solver", "mpi_world_size"]
+__all__ = ["abort_on_error", "abort_on_uncaught_error", "build_distributed_solver", "mpi_world_size"]
 
 # Set in every rank by mpiexec (MPICH/Intel MPI hydra: PMI_*; Open MPI:
 # OMPI_*; PMIx launchers such as srun --mpi=pmix: PMIX_RANK).
@@ -59,14 +59,29 @@ def build_distributed_solver(config, domain=None, *, comm=None, layout=None, roo
     return DistributedCsphTvd.from_solver(serial, comm=comm, layout=layout, root=root)
 
 
+def _abort(comm, error: BaseException, status: int) -> None:
+    """Print ``error`` with this rank's number, then end every rank of the job."""
+    print(f"rank {comm.rank} of {comm.size}:", file=sys.stderr)
+    traceback.print_exception(error)
+    sys.stderr.flush()
+    comm.Abort(status)
+
+
+def _status(error: BaseException) -> int:
+    # a shell's status for an interrupt (128 + SIGINT), 1 for a failure
+    return 130 if isinstance(error, KeyboardInterrupt) else 1
+
+
 @contextlib.contextmanager
 def abort_on_error(comm=None):
     """Run a block of a decomposed run so that an error on some ranks ends
     them all instead of leaving the others waiting for a message.
 
     A :class:`~bmi_cspk.parallel.CollectiveValueError` is raised alike on
-    every rank and propagates. Any other exception is printed with its rank
-    and aborts the job (``MPI_Abort``, exit code 1).
+    every rank and propagates. Any other exception, ``KeyboardInterrupt``
+    included, is printed with its rank and aborts the job (``MPI_Abort``,
+    exit status 1, or 130 for an interrupt): mpiexec then ends every rank.
+    ``cspk run`` runs a decomposed run inside this.
     """
     from ._mpi import MPI
     from .solver import CollectiveValueError
@@ -76,9 +91,37 @@ def abort_on_error(comm=None):
         yield
     except CollectiveValueError:
         raise
-    except Exception:
-        print(f"rank {comm.rank} of {comm.size}:", file=sys.stderr)
-        traceback.print_exc()
-        sys.stderr.flush()
-        comm.Abort(1)
+    except (Exception, KeyboardInterrupt) as error:
+        _abort(comm, error, _status(error))
         raise  # MPI_Abort does not return; should it, the error still stops this rank
+
+
+def abort_on_uncaught_error() -> None:
+    """Make an exception that nothing catches end every rank of the job.
+
+    Installs a :data:`sys.excepthook` that prints the traceback with the
+    rank and calls ``MPI.COMM_WORLD.Abort`` (exit status 1, 130 for
+    ``KeyboardInterrupt``), so that ``if comm.rank == 1: raise RuntimeError``
+    between two collective calls ends the job within seconds instead of
+    leaving the other ranks waiting forever. A
+    :class:`~bmi_cspk.parallel.CollectiveValueError`, raised alike on every
+    rank, goes to the hook that was there before (every rank stops by
+    itself). :class:`~bmi_cspk.parallel.DistributedCsphTvd` installs it when
+    constructed; it is installed once per process. ``sys.excepthook =
+    sys.__excepthook__`` takes it out again.
+    """
+    if getattr(sys.excepthook, "_bmi_cspk_aborts", False):
+        return
+    from ._mpi import MPI
+    from .solver import CollectiveValueError
+
+    previous = sys.excepthook
+
+    def abort_hook(kind, error, trace):
+        if issubclass(kind, CollectiveValueError):
+            previous(kind, error, trace)
+            return
+        _abort(MPI.COMM_WORLD, error, _status(error))
+
+    abort_hook._bmi_cspk_aborts = True
+    sys.excepthook = abort_hook

@@ -17,7 +17,12 @@ the hooks of ``CsphTvd``:
 * volume and the mass budget are sums over tiles (``Allreduce`` ``SUM``);
   the budget's boundary terms count physical sides only;
 * data checks agree: when any tile finds a bad cell, every rank raises the
-  same :class:`CollectiveValueError`, so no rank is left waiting.
+  same :class:`CollectiveValueError`, so no rank is left waiting;
+* any other error that nothing catches ends the whole job: constructing a
+  tile installs :func:`~bmi_cspk.parallel.launch.abort_on_uncaught_error`,
+  whose ``sys.excepthook`` prints the traceback with the rank and calls
+  ``MPI_Abort``, so the other ranks do not wait forever in their next
+  collective call.
 
 Each tile therefore does for its cells exactly the arithmetic the serial run
 does: states agree bitwise with a single-tile run. Volumes are summed in a
@@ -96,6 +101,14 @@ class DistributedCsphTvd(CsphTvd):
     ``mass_balance`` that every rank must call alike. :meth:`gather` and
     :meth:`scatter` move whole-grid arrays to and from ``root``.
 
+    Errors: bad data on any tile raises the same :class:`CollectiveValueError`
+    on every rank. Any other exception that reaches the top of a rank's
+    script uncaught (a ``RuntimeError`` on one rank, ``KeyboardInterrupt``)
+    aborts the job, ending every rank within seconds: the constructor installs
+    :func:`~bmi_cspk.parallel.launch.abort_on_uncaught_error`. Code that
+    catches an error on some ranks only must end them all itself, e.g. inside
+    :func:`~bmi_cspk.parallel.launch.abort_on_error`.
+
     Parameters
     ----------
     comm : mpi4py.MPI.Comm, optional
@@ -130,6 +143,9 @@ class DistributedCsphTvd(CsphTvd):
     """
 
     def __init__(self, bed, dx, dy=None, *, comm=None, layout=None, root=0, **options):
+        from .launch import abort_on_uncaught_error
+
+        abort_on_uncaught_error()
         comm = MPI.COMM_WORLD if comm is None else comm
         self.comm, self.root = comm, root
         self._agreed = False
