@@ -438,6 +438,9 @@ class Simulation:
             self.rain.pattern = solver.scatter(self.rain.pattern if self.is_root else None)
         self.maps = FloodMaps(solver.shape, solver.closed, wet_threshold=wet_threshold)
         self._budget_rows: list[list[float]] = []
+        # the budget CSV so far, each row formatted once (the file is rewritten at every record)
+        self._budget_csv = bytearray(",".join(BUDGET_COLUMNS).encode() + b"\n")
+        self._budget_rows_in_csv = 0
         self._u = np.zeros(solver.shape)
         self._v = np.zeros(solver.shape)
         self._dt_range = [math.inf, 0.0]
@@ -572,9 +575,11 @@ class Simulation:
     def write_budget(self, path: Path) -> Path:
         """Write the volume budget of each record as CSV, replacing ``path``
         whole (written beside, then renamed)."""
+        for row in self._budget_rows[self._budget_rows_in_csv:]:
+            self._budget_csv += (",".join(f"{value:.17g}" for value in row) + "\n").encode()
+        self._budget_rows_in_csv = len(self._budget_rows)
         with replaced_atomically(path) as partial:
-            np.savetxt(partial, self.budget, delimiter=",", header=",".join(BUDGET_COLUMNS),
-                       comments="", fmt="%.17g")
+            partial.write_bytes(self._budget_csv)
         return path
 
 
