@@ -192,7 +192,7 @@ def test_every_output_is_on_disk_at_every_record(tmp_path):
     assert not [p for p in (tmp_path / "out").iterdir() if p.name.endswith(".partial")]
 
 
-def test_a_stop_request_records_the_time_reached_and_says_so(tmp_path, capsys):
+def test_a_stop_request_records_the_time_reached_and_says_so(tmp_path):
     config = _config(tmp_path)
     asked = []
 
@@ -234,6 +234,14 @@ def test_after_sigkill_the_maps_and_budget_of_a_record_survive_whole(tmp_path):
     # when the kill fell between renaming the maps and the budget
     assert set(_map_times(tmp_path).values()) <= {budget[-1, 0], budget[-1, 0] + INTERVAL}
 
+def test_the_cli_installs_no_handler_over_an_ignored_signal(monkeypatch):
+    monkeypatch.setattr(signal, "getsignal", lambda number: signal.SIG_IGN)
+    installed = []
+    monkeypatch.setattr(signal, "signal", lambda number, handler: installed.append(number))
+    with cli.StopOnSignal() as stop:
+        assert stop() == 0
+    assert installed == []
+
 
 # ------------------------------------------------------------------ MPI aborts
 _RAISE_ON_RANK_1 = """
@@ -262,7 +270,7 @@ def _raised_at(err):
 def test_an_uncaught_error_on_one_rank_of_a_python_script_ends_every_rank():
     # before: rank 0 waited in run_until forever
     process = _start([MPIEXEC, "-n", "2", sys.executable, "-c", _RAISE_ON_RANK_1])
-    _, err = _end(process, 120)
+    _, err = _end(process, 300)  # a cold numba cache compiles in both ranks first
     ended = time.time()
     assert process.returncode != 0
     assert "rank 1 of 2:" in err and "RuntimeError: a failure on rank 1 only" in err
@@ -282,7 +290,7 @@ def test_an_error_on_one_rank_of_cspk_run_ends_every_rank(tmp_path):
             "cli.Simulation._step = failing\n"
             f"sys.exit(cli.main(['--quiet', 'run', {str(_config(tmp_path))!r}]))\n")
     process = _start([MPIEXEC, "-n", "2", sys.executable, "-c", code])
-    _, err = _end(process, 180)
+    _, err = _end(process, 300)
     ended = time.time()
     assert process.returncode == 1, err
     assert "rank 1 of 2:" in err and "RuntimeError: a failure on rank 1 only" in err
@@ -301,10 +309,35 @@ def test_sigint_to_mpiexec_ends_both_ranks_with_the_outputs_of_the_time_reached(
     assert out.count("(stopped by SIGINT)") == 1  # the root rank's summary
 
 
-def test_the_cli_installs_no_handler_over_an_ignored_signal(monkeypatch):
-    monkeypatch.setattr(signal, "getsignal", lambda number: signal.SIG_IGN)
-    installed = []
-    monkeypatch.setattr(signal, "signal", lambda number, handler: installed.append(number))
-    with cli.StopOnSignal() as stop:
-        assert stop() == 0
-    assert installed == []
+
+_ABORT_CASES = {
+    # a second Ctrl-C can raise KeyboardInterrupt on one rank inside cspk run's abort_on_error
+    "interrupt in abort_on_error": (
+        "from bmi_cspk.parallel import abort_on_error\n"
+        "with abort_on_error():\n"
+        "    if comm.rank == 1:\n"
+        "        raise KeyboardInterrupt\n"
+        "    comm.barrier()\n", 130, ["rank 1 of 2:", "KeyboardInterrupt"]),
+    # bad input seen on the root raises alike on every rank: each ends by itself, no abort
+    "collective error uncaught": (
+        "from bmi_cspk.parallel import DistributedCsphTvd\n"
+        "DistributedCsphTvd(np.zeros((2, 2, 2)) if comm.rank == 0 else None, 1.0)\n",
+        1, ["CollectiveValueError: bed: expected a non-empty 2-D"]),
+}
+
+
+@needs_mpi
+@pytest.mark.mpi
+@pytest.mark.parametrize("case", _ABORT_CASES, ids=list(_ABORT_CASES))
+def test_how_errors_end_the_ranks(case):
+    body, status, messages = _ABORT_CASES[case]
+    code = "import numpy as np\nfrom mpi4py import MPI\ncomm = MPI.COMM_WORLD\n" + body
+    process = _start([MPIEXEC, "-n", "2", sys.executable, "-c", code])
+    _, err = _end(process, 60)
+    assert process.returncode == status, err
+    for message in messages:
+        assert message in err
+    aborted = "MPI_Abort" in err
+    assert aborted == (case == "interrupt in abort_on_error"), err
+    if not aborted:
+        assert err.count("CollectiveValueError: bed") == 2  # one traceback per rank
