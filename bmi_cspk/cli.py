@@ -20,6 +20,15 @@ A mistake in the input (a missing file, an unknown key, a bad value, a DEM in
 degrees, a domain without a single valid cell) ends the command with exit
 status 2 and one line ``cspk: error: <message>`` on stderr.
 
+Interrupting ``cspk run``: SIGINT (Ctrl-C) or SIGTERM lets the current step
+finish, records the time reached (NetCDF record, maps, budget row) and ends
+with exit status 130 or 143 (128 + the signal) and a line saying so; a second
+signal acts at once. As every record rewrites the maps and the budget (each
+file replaced whole), even SIGKILL leaves those of the last record. Under
+``mpiexec``, which passes the signal to every rank, all ranks stop after the
+same step; an error on any rank aborts the whole job
+(:func:`bmi_cspk.parallel.launch.abort_on_error`).
+
 ``cspk run`` configuration
 --------------------------
 The keys of :mod:`bmi_cspk.config` (``dem`` or ``grid``, ``initial``,
@@ -55,14 +64,15 @@ here) and three more:
     * ``path``: the CF NetCDF file of depth, stage, u, v (default
       ``<config name>.nc``); relative paths are resolved against the
       config's folder and missing folders are created;
-    * ``interval``: seconds between NetCDF records (default a tenth of
+    * ``interval``: seconds between records (default a tenth of
       ``end_time``); records are written at 0, every ``interval`` and at
-      ``end_time``;
+      ``end_time``, at most :data:`MAX_RECORDS` after 0;
     * ``maps``: the flood maps written as GeoTIFFs ``<path stem>_<name>.tif``
       beside the NetCDF file, any of ``max_depth``, ``max_speed``,
       ``arrival_time``, ``final_depth``, ``hazard`` (default all; ``[]`` for
       none). Maps are updated after **every** step, so maxima and arrival
-      times are exact to the step, not sampled at output times;
+      times are exact to the step, not sampled at output times, and written
+      at every record (tagged ``time_s``);
     * ``wet_threshold``: depth (m) above which a cell counts as flooded for
       ``arrival_time`` (default 0.01).
 
@@ -73,7 +83,8 @@ here) and three more:
       records, so they do not change the steps: at the first record at least
       ``interval`` after the previous checkpoint (none at ``end_time``).
 
-    The volume budget at each record goes to ``<path stem>_budget.csv``.
+    The volume budget at each record goes to ``<path stem>_budget.csv``,
+    rewritten at every record like the maps (:class:`RunOutputs`).
 ``reproject``
     ``utm`` warps a DEM in geographic degrees (or in another CRS) to the
     WGS 84 UTM zone of its centre (see :func:`bmi_cspk.io.read_dem`).
@@ -101,12 +112,13 @@ another number of ranks (or serially).
 from __future__ import annotations
 
 import argparse
-import contextlib
 import logging
 import math
 import os
 import re
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -127,6 +139,7 @@ from bmi_cspk.config import (
 )
 from bmi_cspk.core.solver import CsphTvd, landing_step, read_checkpoint_extra
 from bmi_cspk.io import DEM, FloodMaps, NetCDFWriter, write_geotiff
+from bmi_cspk.io.atomic import replaced_atomically
 from bmi_cspk.io.maps import MAPS
 from bmi_cspk.parallel.launch import mpi_world_size
 
@@ -136,12 +149,15 @@ __all__ = [
     "Checkpoints",
     "OutputSpec",
     "RainSpec",
+    "RunOutputs",
     "RunSummary",
     "Simulation",
+    "StopOnSignal",
     "main",
     "parse_output",
     "parse_rain",
     "parse_reproject",
+    "record_times",
     "run_config",
 ]
 
@@ -154,6 +170,8 @@ CHECKPOINT_KEYS = ("interval", "keep")
 #: Columns of the volume budget (``Simulation.budget``, ``*_budget.csv``), all m3 but the last.
 BUDGET_COLUMNS = ("time_s", "storage_m3", "sources_m3", "boundary_inflow_m3",
                   "boundary_outflow_m3", "closure_error")
+#: The most records (NetCDF time steps, budget rows) a run may take: each one writes every output.
+MAX_RECORDS = 100_000
 # Two times closer than this fraction of the larger (or than this many seconds
 # near 0) are the same time: s.time + (t - s.time) can miss t by an ulp.
 _TIME_TOLERANCE = 1e-9
@@ -332,6 +350,24 @@ EXTRA_KEYS: Mapping[str, Callable[[Any, str, Path], Any]] = {
 
 
 # ------------------------------------------------------------------- simulation
+def record_times(end_time: float, interval: float) -> list[float]:
+    """The record times of a run: 0, every ``interval`` [s] and ``end_time``.
+
+    Raises a ValueError naming ``output.interval`` when they would be more
+    than :data:`MAX_RECORDS` (an interval of 1e-9 s would make billions).
+    """
+    count = end_time / interval * (1.0 + _TIME_TOLERANCE)
+    if not count < MAX_RECORDS + 1:  # at most MAX_RECORDS after t = 0; also refuses inf and NaN
+        raise ValueError(f"output.interval {interval:g} s makes {count:.3g} records up to end_time "
+                         f"{end_time:g} s, more than the {MAX_RECORDS} allowed; choose an interval of "
+                         f"at least {end_time / MAX_RECORDS:.3g} s")
+    times = [k * interval for k in range(math.floor(count) + 1)]
+    if not _reached(times[-1], end_time):
+        times.append(end_time)
+    times[-1] = end_time
+    return times
+
+
 class _RainForcing:
     """Writes a :class:`RainSpec` into a solver's ``source`` before each step."""
 
@@ -381,6 +417,10 @@ class RunSummary:
     max_depth: float
     max_depth_at: tuple[float, float]
     files: list[Path] = field(default_factory=list)
+    #: Where a stop request (SIGINT, SIGTERM) ended the run early: the model time
+    #: reached [s] and the signal's name; None and "" for a run that reached ``end_time``.
+    stopped_at: float | None = None
+    stopped_by: str = ""
 
     @property
     def cell_updates_per_s(self) -> float:
@@ -399,7 +439,7 @@ class RunSummary:
         lines = [
             f"  grid            {nx} x {ny} cells of {self.dx:g} x {self.dy:g} m "
             f"({self.open_cells} open)",
-            f"  simulated       {self.end_time:g} s in {self.steps} steps "
+            f"  simulated       {self._simulated()} in {self.steps} steps "
             f"(dt {self.dt_range[0]:.3g} .. {self.dt_range[1]:.3g} s)",
             f"  volume budget   initial {budget['initial']:.6g} + sources {budget['sources']:.6g}"
             f" + inflow {budget['boundary_inflow']:.6g} - outflow "
@@ -415,13 +455,20 @@ class RunSummary:
         lines += [f"  wrote           {path}" for path in self.files]
         return lines
 
+    def _simulated(self) -> str:
+        if self.stopped_at is None:
+            return f"{self.end_time:g} s"
+        return f"{self.stopped_at:g} s of {self.end_time:g} s (stopped by {self.stopped_by})"
+
 
 class Simulation:
     """Runs a solver to ``end_time`` with rain, NetCDF records and flood maps.
 
-    Records (NetCDF, volume budget, ``on_output`` callbacks) are taken at 0,
-    every ``interval`` seconds and at ``end_time``; the steps land on those
-    times exactly. The flood maps are updated after every step.
+    Records (volume budget, the files of :class:`RunOutputs`, ``on_output``
+    callbacks) are taken at 0, every ``interval`` seconds and at ``end_time``;
+    the steps land on those times exactly. The flood maps are updated after
+    every step. A stop request (see :meth:`run`) ends the run after the
+    current step with one more record, at the time reached.
 
     ``solver`` may be one rank's tile of a decomposed run
     (:class:`bmi_cspk.parallel.DistributedCsphTvd`, under ``mpiexec``): the
@@ -436,12 +483,7 @@ class Simulation:
         self.solver = solver
         self.domain = domain
         self.end_time = float(end_time)
-        count = math.floor(self.end_time / interval * (1.0 + _TIME_TOLERANCE))
-        times = [k * interval for k in range(count + 1)]
-        if not _reached(times[-1], self.end_time):
-            times.append(self.end_time)
-        times[-1] = self.end_time
-        self.output_times = times
+        self.output_times = record_times(self.end_time, interval)
         self.tiled = hasattr(solver, "gather")
         self.is_root = not self.tiled or solver.comm.rank == solver.root
         self.rain = None if rain is None else _RainForcing(rain, domain)
@@ -449,10 +491,15 @@ class Simulation:
             self.rain.pattern = solver.scatter(self.rain.pattern if self.is_root else None)
         self.maps = FloodMaps(solver.shape, solver.closed, wet_threshold=wet_threshold)
         self._budget_rows: list[list[float]] = []
+        # the budget CSV so far, each row formatted once (the file is rewritten at every record)
+        self._budget_csv = bytearray(",".join(BUDGET_COLUMNS).encode() + b"\n")
+        self._budget_rows_in_csv = 0
         self._u = np.zeros(solver.shape)
         self._v = np.zeros(solver.shape)
         self._dt_range = [math.inf, 0.0]
         self._cfl_known = False
+        #: The stop request that ended :meth:`run` early (a signal number), 0 if none.
+        self.stopped_by = 0
 
     @property
     def budget(self) -> np.ndarray:
@@ -472,18 +519,22 @@ class Simulation:
             return arrays[0] if len(arrays) == 1 else arrays
         return self.solver.gather(*arrays)
 
-    def _record(self, t: float, writer, on_output) -> None:
-        s = self.solver
-        u, v = self.velocity()
-        fields = self.whole(s.depth, s.stage, u, v)
-        if writer is not None and self.is_root:
-            writer.write(t, *fields)
-        mb = s.mass_balance
+    def _record(self, t: float, outputs, on_output) -> None:
+        mb = self.solver.mass_balance
         row = [t, mb["storage"], mb["sources"], mb["boundary_inflow"], mb["boundary_outflow"],
                mb["closure_error"]]
         self._budget_rows.append(row)
+        if outputs is not None:
+            outputs.write(t)
         if on_output is not None:
             on_output(self, t)
+
+    def _stop_requested(self, stop) -> bool:
+        """Whether ``stop()`` asks to stop on any rank; every rank learns the
+        largest request, so all of them stop after the same step."""
+        # the solver's reduction hook: the value itself for one tile, an Allreduce MAX over tiles
+        self.stopped_by = int(self.solver._global_max(float(stop())))
+        return self.stopped_by > 0
 
     def _step(self, target: float) -> None:
         s = self.solver
@@ -499,16 +550,22 @@ class Simulation:
         u, v = self.velocity()
         self.maps.update(s.time, s.depth, u, v)
 
-    def run(self, *, writer: NetCDFWriter | None = None, progress: bool | None = None,
+    def run(self, *, outputs: RunOutputs | None = None, progress: bool | None = None,
             on_output: Callable[[Simulation, float], None] | None = None,
+            stop: Callable[[], int] | None = None,
             checkpoints: Checkpoints | None = None) -> RunSummary:
-        """Run to ``end_time``; returns the :class:`RunSummary`.
+        """Run to ``end_time``; returns the :class:`RunSummary` (None on the
+        other ranks of a decomposed run).
 
+        ``outputs.write(t)`` (a :class:`RunOutputs`) and then
+        ``on_output(simulation, t)`` are called at each record time ``t``.
         ``progress``: True shows a progress bar on stderr, None shows it only
-        when stderr is a terminal, False never. ``on_output(simulation, t)``
-        is called at each record time ``t``; ``checkpoints`` is given each
-        record. A restored simulation (:meth:`restore`) goes on from the
-        record after its checkpoint.
+        when stderr is a terminal, False never. ``stop()``, asked after every
+        step, returns a positive number (a signal's, see :class:`StopOnSignal`)
+        to end the run there: the time reached becomes the last record, and
+        :attr:`stopped_by` and the summary say so. ``checkpoints`` is given
+        each regular record (not the one a stop makes). A restored simulation
+        (:meth:`restore`) goes on from the record after its checkpoint.
         """
         from tqdm import tqdm
 
@@ -517,7 +574,7 @@ class Simulation:
         if not self._budget_rows:
             u, v = self.velocity()
             self.maps.update(s.time, s.depth, u, v)
-            self._record(self.output_times[0], writer, on_output)
+            self._record(self.output_times[0], outputs, on_output)
         disable = {True: False, None: None, False: True}[progress]  # None: only on a terminal
         disable = disable if self.is_root else True
         bar = tqdm(total=self.end_time, disable=disable, unit="s",
@@ -540,7 +597,11 @@ class Simulation:
                         bar.set_postfix_str(
                             f"steps={s.n_steps - start_steps}, dt={s.last_dt:.3g} s, "
                             f"volume error={s.mass_balance['closure_error']:.1e}", refresh=False)
-                self._record(target, writer, on_output)
+                    if stop is not None and self._stop_requested(stop):
+                        break
+                self._record(target if _reached(s.time, target) else s.time, outputs, on_output)
+                if self.stopped_by:
+                    break
                 if checkpoints is not None:
                     checkpoints.record_taken(self, index)
         wall = time.perf_counter() - start
@@ -556,7 +617,8 @@ class Simulation:
             steps=s.n_steps - start_steps, dt_range=tuple(self._dt_range), wall_s=wall,
             first_step_s=first_step or 0.0,
             mass_balance=mass_balance, max_depth=float(depth[j, i]),
-            max_depth_at=(float(self.domain.x[i]), float(self.domain.y[j])))
+            max_depth_at=(float(self.domain.x[i]), float(self.domain.y[j])),
+            stopped_at=s.time if self.stopped_by else None, stopped_by=_signal_name(self.stopped_by))
 
     def checkpoint_extra(self) -> dict[str, np.ndarray] | None:
         """What a restart file keeps of the simulation besides the solver: the
@@ -611,19 +673,27 @@ class Simulation:
             state[name] = value
         self.maps.restore(state)
 
-    def write_maps(self, directory: Path, prefix: str, names: Sequence[str]) -> list[Path]:
-        """Write the flood maps ``names`` as ``<directory>/<prefix><name>.tif``."""
+    def write_maps(self, directory: Path, prefix: str, names: Sequence[str], *,
+                   time: float | None = None) -> list[Path]:
+        """Write the flood maps ``names`` as ``<directory>/<prefix><name>.tif``,
+        each replaced whole (written beside, then renamed) and tagged
+        ``time_s``: ``time`` [s], by default that of the maps' last update."""
         maps = [self.whole(getattr(self.maps, name)) for name in names]
         if not self.is_root:
             return []
+        tags = {"time_s": repr(self.maps.time if time is None else float(time))}
         return [write_geotiff(directory / f"{prefix}{name}.tif", array, self.domain,
-                              description=MAPS[name])
+                              description=MAPS[name], tags=tags)
                 for name, array in zip(names, maps)]
 
     def write_budget(self, path: Path) -> Path:
-        """Write the volume budget of each record as CSV."""
-        np.savetxt(path, self.budget, delimiter=",", header=",".join(BUDGET_COLUMNS),
-                   comments="", fmt="%.17g")
+        """Write the volume budget of each record as CSV, replacing ``path``
+        whole (written beside, then renamed)."""
+        for row in self._budget_rows[self._budget_rows_in_csv:]:
+            self._budget_csv += (",".join(f"{value:.17g}" for value in row) + "\n").encode()
+        self._budget_rows_in_csv = len(self._budget_rows)
+        with replaced_atomically(path) as partial:
+            partial.write_bytes(self._budget_csv)
         return path
 
 
@@ -693,23 +763,146 @@ def _run_extras(path: Path, shape: tuple[int, int], domain: DEM) -> dict[str, np
     return extra
 
 
+class RunOutputs:
+    """The files of a run, all brought up to date at every record by :meth:`write`.
+
+    ``<nc_path>`` (the NetCDF, see :class:`~bmi_cspk.io.NetCDFWriter`) gets
+    the record appended; the flood maps ``<stem>_<name>.tif`` (tagged with
+    their time) and ``<stem>_budget.csv`` are rewritten, each replaced whole.
+    A run ended at any moment, even by SIGKILL, so leaves whole files that
+    hold a record reached. Collective under MPI (only the root rank writes);
+    use as a context manager or call :meth:`close`.
+    """
+
+    def __init__(self, simulation: Simulation, nc_path: Path, maps: Sequence[str], *,
+                 config_text: str | None = None):
+        self.simulation = simulation
+        self.map_names = tuple(maps)
+        self.nc_path = Path(nc_path)
+        self.prefix = f"{self.nc_path.stem}_"
+        self.budget_path = self.nc_path.parent / f"{self.prefix}budget.csv"
+        self._netcdf = None
+        if simulation.is_root:
+            self.nc_path.parent.mkdir(parents=True, exist_ok=True)
+            self._netcdf = NetCDFWriter(self.nc_path, simulation.domain, config=config_text)
+
+    @property
+    def paths(self) -> list[Path]:
+        """Every file written: the NetCDF, the maps, the budget."""
+        maps = [self.nc_path.parent / f"{self.prefix}{name}.tif" for name in self.map_names]
+        return [self.nc_path, *maps, self.budget_path]
+
+    def write(self, t: float) -> None:
+        """Write every output for the record at ``t`` [s] (the simulation's
+        budget has its row already). Collective."""
+        sim = self.simulation
+        s = sim.solver
+        fields = sim.whole(s.depth, s.stage, *sim.velocity())
+        if self._netcdf is not None:
+            self._netcdf.write(t, *fields)
+        sim.write_maps(self.nc_path.parent, self.prefix, self.map_names, time=t)
+        if sim.is_root:
+            sim.write_budget(self.budget_path)
+
+    def keep_records(self, previous: Path, count: int) -> None:
+        """Copy the first ``count`` records of the NetCDF file ``previous``
+        (a resumed run's first part) into this run's NetCDF file, bit for bit."""
+        import netCDF4
+
+        with netCDF4.Dataset(previous) as old:
+            old.set_auto_mask(False)  # the stored values bit for bit, fill values included
+            for k in range(count):
+                self._netcdf.write(float(old["time"][k]),
+                                   *(old[name][k] for name in ("depth", "stage", "u", "v")))
+
+    def close(self) -> None:
+        """Close the NetCDF file (idempotent)."""
+        if self._netcdf is not None:
+            self._netcdf.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _signal_name(number: int) -> str:
+    if not number:
+        return ""
+    try:
+        return signal.Signals(number).name
+    except ValueError:
+        return f"signal {number}"
+
+
+class StopOnSignal:
+    """While active (a context manager), SIGINT and SIGTERM ask a run to stop
+    after the current step instead of ending the process.
+
+    Pass the instance as ``stop`` to :meth:`Simulation.run` (or
+    :func:`run_config`): it returns the number of the signal received, 0
+    before any. The first signal puts back the handlers there were before, so
+    a second one acts at once (``KeyboardInterrupt``, termination). A signal
+    the parent process set to be ignored (a background job of a script) stays
+    ignored. Only the main thread can set handlers; elsewhere this does nothing.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.received = 0
+        self._previous: dict[int, Any] = {}
+
+    def __call__(self) -> int:
+        return self.received
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for number in self.SIGNALS:
+                previous = signal.getsignal(number)
+                if previous is not signal.SIG_IGN:
+                    # None: a handler set outside Python, put back as the default
+                    self._previous[number] = signal.SIG_DFL if previous is None else previous
+                    signal.signal(number, self._handle)
+        return self
+
+    def _handle(self, number, frame) -> None:
+        self.received = number
+        self._restore()
+
+    def _restore(self) -> None:
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+        self._previous.clear()
+
+    def __exit__(self, *exc):
+        self._restore()
+
+
 def run_config(path: str | Path, *, progress: bool | None = None,
                on_output: Callable[[Simulation, float], None] | None = None,
+               stop: Callable[[], int] | None = None,
                resume: str | Path | None = None) -> tuple[Simulation, RunSummary]:
-    """Run the simulation the YAML config ``path`` describes; write its outputs.
+    """Run the simulation the YAML config ``path`` describes; write its
+    outputs (:class:`RunOutputs`, brought up to date at every record).
 
     Returns the finished :class:`Simulation` and its :class:`RunSummary`
-    (whose ``files`` lists what was written). ``progress`` and ``on_output``
-    are passed to :meth:`Simulation.run`. ``resume`` is a restart file of the
-    run to continue from (see "Hot start" in the module docstring).
+    (whose ``files`` lists what was written). ``progress``, ``on_output`` and
+    ``stop`` are passed to :meth:`Simulation.run`. ``resume`` is a restart
+    file of the run to continue from (see "Hot start" in the module docstring).
     """
     config = load_config(path, extra_keys=EXTRA_KEYS)
     if config.end_time == sys.float_info.max:
         raise ValueError(f"{config.source}: end_time is required for a run (model time in s)")
+    try:  # before any slow work, and on every rank alike
+        record_times(config.end_time, _record_interval(config))
+    except ValueError as error:
+        raise ValueError(f"{config.source}: {error}") from None
     domain = load_domain(config, reproject=config.extra.get("reproject"))
     resume = None if resume is None else Path(resume)
     if mpi_world_size() > 1:
-        return _run_distributed(config, domain, progress=progress, on_output=on_output,
+        return _run_distributed(config, domain, progress=progress, on_output=on_output, stop=stop,
                                 resume=resume)
     if resume is None:
         solver, extra = build_solver(config, domain), None
@@ -717,10 +910,10 @@ def run_config(path: str | Path, *, progress: bool | None = None,
         solver = CsphTvd.load(resume)
         extra = _run_extras(resume, solver.shape, domain)
     return _run(config, domain, solver, extra, resumed=resume is not None, progress=progress,
-                on_output=on_output)
+                on_output=on_output, stop=stop)
 
 
-def _run_distributed(config, domain, *, progress, on_output, resume):
+def _run_distributed(config, domain, *, progress, on_output, stop, resume):
     """``run_config`` under ``mpiexec -n K``: one tile per rank; only the root
     rank writes files and gets a summary (``None`` elsewhere)."""
     from bmi_cspk.parallel.launch import abort_on_error, build_distributed_solver
@@ -742,17 +935,12 @@ def _run_distributed(config, domain, *, progress, on_output, resume):
             if failure is not None:
                 raise CollectiveValueError(failure)
         return _run(config, domain, solver, extra, resumed=resume is not None, progress=progress,
-                    on_output=on_output)
+                    on_output=on_output, stop=stop)
 
 
-def _keep_records(previous: Path, writer: NetCDFWriter, count: int) -> None:
-    """Copy the first ``count`` records of the NetCDF file ``previous`` into ``writer``."""
-    import netCDF4
-
-    with netCDF4.Dataset(previous) as old:
-        old.set_auto_mask(False)  # the stored values bit for bit, fill values included
-        for k in range(count):
-            writer.write(float(old["time"][k]), *(old[name][k] for name in ("depth", "stage", "u", "v")))
+def _record_interval(config) -> float:
+    """``output.interval``, by default a tenth of ``end_time``."""
+    return config.extra.get("output", OutputSpec()).interval or config.end_time / 10.0
 
 
 def _records_in(path: Path) -> int:
@@ -765,49 +953,41 @@ def _records_in(path: Path) -> int:
         return 0
 
 
-def _run(config, domain, solver, extra, *, resumed, progress, on_output):
+def _run(config, domain, solver, extra, *, resumed, progress, on_output, stop):
     """Run ``solver``, fresh or ``resumed`` (``extra``: the run's arrays of
     its restart file, on the root rank), and write the outputs."""
     output = config.extra.get("output", OutputSpec())
     nc_path = output.path or config.base_dir / f"{config.source.stem}.nc"
-    interval = output.interval or config.end_time / 10.0
-    simulation = Simulation(solver, domain, end_time=config.end_time, interval=interval,
+    simulation = Simulation(solver, domain, end_time=config.end_time, interval=_record_interval(config),
                             rain=config.extra.get("rain"), wet_threshold=output.wet_threshold)
     if resumed:
         simulation.restore(extra)
     records = len(simulation.budget)
-    stem = nc_path.stem
     checkpoints = None
     if output.checkpoint is not None:
-        checkpoints = Checkpoints(output.checkpoint, nc_path.parent, stem, last_time=solver.time,
+        checkpoints = Checkpoints(output.checkpoint, nc_path.parent, nc_path.stem, last_time=solver.time,
                                   resumed_records=records if resumed else 0)
     previous = None
-    if simulation.is_root:
-        nc_path.parent.mkdir(parents=True, exist_ok=True)
-        if resumed:
-            # the records so far move aside while the file is rewritten (one
-            # left there by a resume that failed holds them still)
-            previous = nc_path.with_name(nc_path.name + ".before-resume")
-            source = previous if previous.exists() else nc_path
-            found = _records_in(source)
-            if found < records:
-                raise ValueError(f"--resume: {source} holds {found} records; the run's first "
-                                 f"{records}, up to the checkpoint, are needed to continue it")
-            if source == nc_path:
-                os.replace(nc_path, previous)
-        writer = NetCDFWriter(nc_path, domain, config=config.source.read_text(encoding="utf-8"))
-    else:
-        writer = contextlib.nullcontext()
-    with writer as nc:
+    if simulation.is_root and resumed:
+        # the records so far move aside while the file is rewritten (one left
+        # there by a resume that failed holds them still)
+        previous = nc_path.with_name(nc_path.name + ".before-resume")
+        source = previous if previous.exists() else nc_path
+        found = _records_in(source)
+        if found < records:
+            raise ValueError(f"--resume: {source} holds {found} records; the run's first "
+                             f"{records}, up to the checkpoint, are needed to continue it")
+        if source == nc_path:
+            os.replace(nc_path, previous)
+    config_text = config.source.read_text(encoding="utf-8") if simulation.is_root else None
+    with RunOutputs(simulation, nc_path, output.maps, config_text=config_text) as outputs:
         if previous is not None:
-            _keep_records(previous, nc, records)
+            outputs.keep_records(previous, records)
             previous.unlink()
-        summary = simulation.run(writer=nc, progress=progress, on_output=on_output,
+        summary = simulation.run(outputs=outputs, progress=progress, on_output=on_output, stop=stop,
                                  checkpoints=checkpoints)
-    maps = simulation.write_maps(nc_path.parent, f"{stem}_", output.maps)
     if summary is not None:
-        summary.files = [nc_path, *maps,
-                         simulation.write_budget(nc_path.parent / f"{stem}_budget.csv")]
+        summary.files = outputs.paths
     return simulation, summary
 
 
@@ -818,10 +998,16 @@ def _print_summary(title: str, summary: RunSummary) -> None:
 
 
 def _cmd_run(args) -> int:
-    _, summary = run_config(args.config, progress=_progress(args), resume=args.resume)
+    with StopOnSignal() as stop:
+        simulation, summary = run_config(args.config, progress=_progress(args), stop=stop,
+                                         resume=args.resume)
     if summary is not None:  # None on the other ranks of an MPI run
         _print_summary(f"cspk run: {args.config}", summary)
-    return 0
+        if simulation.stopped_by:
+            logger.warning("interrupted by %s at t = %g s; the outputs hold that time",
+                           summary.stopped_by, summary.stopped_at)
+    # the shell's status of a process ended by that signal
+    return 128 + simulation.stopped_by if simulation.stopped_by else 0
 
 
 def _cmd_demo(args) -> int:
