@@ -17,6 +17,7 @@ __version__ = "0.1.0"
 _LAZY = {
     "CsphTvd": "bmi_cspk.core.solver",
     "CsphTvdFlow": "bmi_cspk.component",
+    "SolverInternalError": "bmi_cspk.core.solver",
 }
 
 __all__ = list(_LAZY) + ["BmiCsphTvd", "__version__"]

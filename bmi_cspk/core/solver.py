@@ -48,7 +48,12 @@ from .limiters import LIMITERS
 from .riemann import RIEMANN_SOLVERS
 from .sph import lattice_weights
 
-__all__ = ["CsphTvd", "landing_step", "parse_boundary"]
+__all__ = ["CsphTvd", "SolverInternalError", "landing_step", "parse_boundary"]
+
+
+class SolverInternalError(RuntimeError):
+    """A step produced a non-finite state from valid inputs: a failure of the
+    solver itself, not of its input (which raises ``ValueError``)."""
 
 
 def _as_field(value, shape, name, *, allow_nan=None):
@@ -510,6 +515,25 @@ class CsphTvd:
                 raise ValueError(f"{name}: {int(bad.sum())} active cell(s) are {what} "
                                  f"(first at row {j}, column {i}, value {float(arr[j, i])!r})")
 
+    def _report_internal_failure(self, tau):
+        """The step from ``self.time`` over ``tau`` wrote a non-finite value
+        from valid inputs: a failure of the solver, not of the input."""
+        rows = np.flatnonzero(self._bad)
+        where = "in another tile"
+        if rows.size:
+            j = rows[0]
+            written = ~(np.isfinite(self.depth[j]) & np.isfinite(self.hu[j]) & np.isfinite(self.hv[j]))
+            columns = np.flatnonzero(written & ~self.closed[j])
+            cell = f"row {j}"  # a NaN depth is written as a dry cell
+            if columns.size:
+                i = columns[0]
+                cell += (f", column {i} (depth {float(self.depth[j, i])!r}, hu {float(self.hu[j, i])!r}, "
+                         f"hv {float(self.hv[j, i])!r})")
+            where = f"in {int(self._bad.sum())} active cell(s), first at {cell}"
+        raise SolverInternalError(
+            f"internal solver failure: the step from t = {self.time!r} s over {tau!r} s wrote "
+            f"non-finite values {where}; the inputs were valid, please report this")
+
     def stable_dt(self):
         """The time step (26) for the current state [s]."""
         self._load()
@@ -613,7 +637,9 @@ class CsphTvd:
         self._exchange(self._theta)
         stages.limit_mass_fluxes(self._fx, self._fy, self._theta)
         stages.apply_fluxes(tau, dx, dy, self._h1, self._hu1, self._hv1, self._closed_u8,
-                            self._fx, self._fy, self._theta, self.depth, self.hu, self.hv)
+                            self._fx, self._fy, self._theta, self.depth, self.hu, self.hv, self._bad)
+        if self._any_tile(self._bad.any()):
+            self._report_internal_failure(tau)
         inflow, outflow = stages.boundary_exchange(self._fx, self._fy, self._halo_kinds, tau, dx, dy)
         self._sources += applied_source
         self._inflow += inflow

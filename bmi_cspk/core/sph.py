@@ -27,6 +27,26 @@ k the contribution to ``d eta / d r`` is
   waterfall): ``(b_i - eta_i) grad W0 = -H_i grad W0``, the pull of the edge,
   bounded by the depth of the falling cell itself so thin cells cannot blow up.
 
+Diagonal neighbours (open point: the paper's rule looks at one neighbour at
+a time). A diagonal neighbour k of i shares no face with i: water gets from i
+to k only through one of the two cells a, b that share a face with both, so
+it must rise above the lower of their beds, the sill ``s = min(b_a, b_b)``
+(a closed cell's is infinite). The Eulerian stage has no diagonal face; a k
+that pulled harder than the water can follow would feed a momentum that no
+face flux ever relieves (a still pond in a pit whose diagonal neighbour lies
+below its surface reached 2.3 m/s after 2000 steps with zero face fluxes).
+So, on top of the rule above:
+
+* ``s > eta_i`` (both a and b walls to i): k is a wall;
+* k's level below the sill (``eta_k`` of a real neighbour, ``b_i`` of a
+  waterfall): the virtual particle ``eta_hat_k = s``, the pull of water
+  spilling over the sill, ``(s - eta_i) grad W0``, bounded by the depth of
+  water above the sill.
+
+Neither can apply to a lake at rest (a wet a or b at ``eta_i`` beside a
+lower k would spill into it), nor to flow down a slope, where the sills lie
+below ``b_i``; they act only in pits.
+
 Virtual particles sit at the fixed cell centres. With particles at the centres
 (the predictor) a lake at rest gives zero force whatever the bed, islands and
 walls; ``eta = const, b = const, U != 0`` gives zero force as well.
@@ -71,10 +91,30 @@ def kernel_gradient(rx, ry, inv_hs):
 
 
 @njit(**FAST)
+def sill(b_k, closed_k):
+    """The level that water must rise above to flow through face neighbour k
+    (infinite: k is closed)."""
+    return math.inf if closed_k != 0 else b_k
+
+
+@njit(**FAST)
 def classify_neighbour(eta_i, b_i, eta_k, b_k, closed_k):
     """The paper's virtual-particle rule for piecewise-constant ``b, eta``."""
     wall = (closed_k != 0) | (eta_i < b_k)  # no ``or``: its copies count as aliases
     return WALL if wall else (WATERFALL if eta_k < b_i else REAL)
+
+
+@njit(**FAST)
+def sill_rule(eta_i, b_i, eta_k, kind, sill_k):
+    """The diagonal neighbours' sill (module docstring) on top of the
+    ``kind`` of ``classify_neighbour``: ``(cut, over)``, whether k is a wall
+    (the sill ``sill_k`` above ``eta_i``) and whether it is the virtual
+    particle ``eta_hat_k = sill_k`` (k's level, ``eta_k`` or a waterfall's
+    ``b_i``, below the sill). A face neighbour passes ``sill_k = -inf``: both
+    False. (Two flags beside the three-valued ``kind``: a fourth class value
+    keeps the sub-step loops from vectorising.)"""
+    over = (kind != WALL) & ((b_i if kind == WATERFALL else eta_k) < sill_k)
+    return sill_k > eta_i, over
 
 
 def lattice_weights(dx, dy):

@@ -22,7 +22,7 @@ from numba import njit, prange
 from .boundaries import PERIODIC, G
 from .fluxes import face_fluxes  # noqa: F401  (stage 2, re-exported for the solver)
 from .forces import apply_forces, inverse_depth, velocity
-from .sph import REAL, WALL, WATERFALL, classify_neighbour, kernel_gradient_factor
+from .sph import REAL, WALL, WATERFALL, classify_neighbour, kernel_gradient_factor, sill, sill_rule
 
 # Largest particle displacement, as a fraction of the cell: the time step (26)
 # keeps |displacement| <= K h / 4, this only guards against a force spike.
@@ -140,6 +140,14 @@ def _sink_limited(sigma, h, tau):
 
 
 @njit(**HELPER)
+def _depth_after_source(sigma, h, tau):
+    """``H^{n+1} = H^n + tau sigma`` of (17), a sink taking at most the water
+    there. Never negative: ``h + tau (-h / tau)`` can round to a tiny negative
+    depth, which the positivity factors would turn into an infinite factor."""
+    return max(h + tau * _sink_limited(sigma, h, tau), 0.0)
+
+
+@njit(**HELPER)
 def _finish_substep(t, tau, h_end, hu_ss, hv_ss, h, hu_n, hv_n, u_n, v_n, visc_x, visc_y,
                     fx, fy, fric_kind, fric, coriolis, wsx, wsy, g, h_dry, max_dx, max_dy):
     """The part a predictor (``t = tau/2``) and a corrector (``t = tau``)
@@ -147,24 +155,35 @@ def _finish_substep(t, tau, h_end, hu_ss, hv_ss, h, hu_n, hv_n, u_n, v_n, visc_x
     ``H_hat = (H^n + h_end) / 2`` and the particle's displacement at
     ``t + tau/2``, ``tau/4 (U(t) + U^n)`` (the midpoint of (20)), clamped to
     ``max_dx, max_dy``. ``h, hu_n, hv_n, u_n, v_n`` is the cell at the start
-    of the step. Returns ``(hu, hv, dx, dy)``."""
+    of the step. Returns ``(hu, hv, dx, dy)``.
+
+    A sink (``h_end < h``) takes the water's momentum with it: ``d(HU)/dt =
+    sigma U`` alongside ``dH/dt = sigma`` keeps ``U``, so ``HU`` is scaled by
+    ``h_end / h``. Left in the cell, that momentum would give the remaining
+    water ever larger speeds as infiltration drains it (hundreds of m/s in
+    drying films). Rain brings water at rest and changes ``HU`` by nothing."""
     hu, hv = apply_forces(hu_ss, hv_ss, hu_n, hv_n, 0.5 * (h + h_end), t, fx, fy, fric_kind,
                           fric, coriolis, wsx, wsy, visc_x, visc_y, g, h_dry)
+    keep = (h_end / h) if h_end < h else 1.0  # h_end < h implies h > 0
+    hu = hu * keep
+    hv = hv * keep
     inv_h = inverse_depth(h_end, h_dry)
     return (hu, hv, _clamp(0.25 * tau * (hu * inv_h + u_n), max_dx),
             _clamp(0.25 * tau * (hv * inv_h + v_n), max_dy))
 
 
 @njit(**HELPER)
-def _static_term(h_k, b_k, closed_k, wx_k, wy_k, eta_i, b_i):
+def _static_term(h_k, b_k, closed_k, sill_k, wx_k, wy_k, eta_i, b_i):
     """One neighbour's (x, y) term of the predictor's gradient (13) with the
     particles at the centres (weights ``wx_k, wy_k``): the surface difference
-    to a real neighbour, ``b_i - eta_i = -H_i`` to a waterfall, nothing to a
-    wall."""
+    to a real neighbour, ``b_i - eta_i = -H_i`` to a waterfall, ``sill_k -
+    eta_i`` to a diagonal one below its sill, nothing to a wall (``sill_k``:
+    ``-inf`` for a face neighbour; see ``sph``)."""
     eta_k = h_k + b_k
     kind = classify_neighbour(eta_i, b_i, eta_k, b_k, closed_k)
-    d = (b_i - eta_i) if kind == WATERFALL else (eta_k - eta_i)
-    wall = kind == WALL
+    cut, over = sill_rule(eta_i, b_i, eta_k, kind, sill_k)
+    d = (sill_k - eta_i) if over else ((b_i - eta_i) if kind == WATERFALL else (eta_k - eta_i))
+    wall = (kind == WALL) | cut
     return (0.0 if wall else d * wx_k), (0.0 if wall else d * wy_k)
 
 
@@ -203,39 +222,44 @@ def lagrangian_predictor(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
             h_half = h + half * sigma
             b_i = bp[jj, ii]
             eta_i = h + b_i
+            # the sills of the diagonal neighbours (``sph``)
+            sill_s = sill(bp[js, ii], closed[js, ii])
+            sill_n = sill(bp[jn, ii], closed[jn, ii])
+            sill_w = sill(bp[jj, iw], closed[jj, iw])
+            sill_e = sill(bp[jj, ie], closed[jj, ie])
             # The 3x3 block written out, so that the cell loop is innermost
             # and vectorises (summed in the order of a loop over rows).
             gx = gy = 0.0
-            tx, ty = _static_term(h0[js, iw], bp[js, iw], closed[js, iw], wx[0, 0], wy[0, 0],
-                                  eta_i, b_i)
+            tx, ty = _static_term(h0[js, iw], bp[js, iw], closed[js, iw], min(sill_w, sill_s),
+                                  wx[0, 0], wy[0, 0], eta_i, b_i)
             gx += tx
             gy += ty
-            tx, ty = _static_term(h0[js, ii], bp[js, ii], closed[js, ii], wx[0, 1], wy[0, 1],
-                                  eta_i, b_i)
+            tx, ty = _static_term(h0[js, ii], bp[js, ii], closed[js, ii], -math.inf,
+                                  wx[0, 1], wy[0, 1], eta_i, b_i)
             gx += tx
             gy += ty
-            tx, ty = _static_term(h0[js, ie], bp[js, ie], closed[js, ie], wx[0, 2], wy[0, 2],
-                                  eta_i, b_i)
+            tx, ty = _static_term(h0[js, ie], bp[js, ie], closed[js, ie], min(sill_e, sill_s),
+                                  wx[0, 2], wy[0, 2], eta_i, b_i)
             gx += tx
             gy += ty
-            tx, ty = _static_term(h0[jj, iw], bp[jj, iw], closed[jj, iw], wx[1, 0], wy[1, 0],
-                                  eta_i, b_i)
+            tx, ty = _static_term(h0[jj, iw], bp[jj, iw], closed[jj, iw], -math.inf,
+                                  wx[1, 0], wy[1, 0], eta_i, b_i)
             gx += tx
             gy += ty
-            tx, ty = _static_term(h0[jj, ie], bp[jj, ie], closed[jj, ie], wx[1, 2], wy[1, 2],
-                                  eta_i, b_i)
+            tx, ty = _static_term(h0[jj, ie], bp[jj, ie], closed[jj, ie], -math.inf,
+                                  wx[1, 2], wy[1, 2], eta_i, b_i)
             gx += tx
             gy += ty
-            tx, ty = _static_term(h0[jn, iw], bp[jn, iw], closed[jn, iw], wx[2, 0], wy[2, 0],
-                                  eta_i, b_i)
+            tx, ty = _static_term(h0[jn, iw], bp[jn, iw], closed[jn, iw], min(sill_w, sill_n),
+                                  wx[2, 0], wy[2, 0], eta_i, b_i)
             gx += tx
             gy += ty
-            tx, ty = _static_term(h0[jn, ii], bp[jn, ii], closed[jn, ii], wx[2, 1], wy[2, 1],
-                                  eta_i, b_i)
+            tx, ty = _static_term(h0[jn, ii], bp[jn, ii], closed[jn, ii], -math.inf,
+                                  wx[2, 1], wy[2, 1], eta_i, b_i)
             gx += tx
             gy += ty
-            tx, ty = _static_term(h0[jn, ie], bp[jn, ie], closed[jn, ie], wx[2, 2], wy[2, 2],
-                                  eta_i, b_i)
+            tx, ty = _static_term(h0[jn, ie], bp[jn, ie], closed[jn, ie], min(sill_e, sill_n),
+                                  wx[2, 2], wy[2, 2], eta_i, b_i)
             gx += tx
             gy += ty
             wet = h > 0.0
@@ -258,31 +282,41 @@ def lagrangian_predictor(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
 
 @njit(cache=True, error_model="numpy", fastmath={"reassoc", "nsz"})
 def _applied_source(j, tau, h0, closed, source):
-    """Source depth ``sum tau sigma`` the corrector applies to row j, for the
-    budget. Its own loop, summed in any order (``reassoc``): a sum in the cell
-    loop would keep that loop from vectorising, and a strictly ordered sum
-    here costs a third of the corrector (12 of 38 ns/cell on one core)."""
+    """Source depth ``sum (H^{n+1} - H^n)`` the corrector's (17) applies to
+    row j, for the budget. Its own loop, summed in any order (``reassoc``): a
+    sum in the cell loop would keep that loop from vectorising, and a strictly
+    ordered sum here costs a third of the corrector (12 of 38 ns/cell on one
+    core)."""
     nx = source.shape[1]
     src = 0.0
     for i in range(nx):
         h = h0[j + G, i + G]
-        src += 0.0 if closed[j + G, i + G] != 0 else tau * _sink_limited(source[j, i], h, tau)
+        src += 0.0 if closed[j + G, i + G] != 0 else _depth_after_source(source[j, i], h, tau) - h
     return src
 
 
 @njit(**HELPER)
-def _moving_term(h_k, b_k, closed_k, f, rx, ry, wx_k, wy_k, eta_i, b_i, h_half, inv_mx, inv_my):
+def _moving_term(h_k, b_k, closed_k, sill_k, f, rx, ry, wx_k, wy_k, eta_i, b_i, h_half, inv_mx,
+                 inv_my):
     """One neighbour's term of the corrector's gradient (13) at the predicted
     positions ``r_i - r_k = (rx, ry)``, whose kernel gradient is ``f (rx, ry)``
     (``f`` of the pair, ``sph.kernel_gradient_factor``): a real neighbour gives
-    its moving depth plus its fixed bed, a waterfall the pull of the edge
-    ``-H_i grad W0``, a wall nothing (see ``sph``). Returns the (x, y) term."""
-    kind = classify_neighbour(eta_i, b_i, h_k + b_k, b_k, closed_k)
+    its moving depth plus its fixed bed; a virtual one its surface at the fixed
+    centre, ``(eta_hat_k - eta_i) grad W0``: the pull of the edge ``-H_i`` for
+    a waterfall, ``sill_k - eta_i`` for a diagonal one below its sill, nothing
+    for a wall (``sill_k``: ``-inf`` for a face neighbour; see ``sph``).
+    Returns the (x, y) term."""
+    eta_k = h_k + b_k
+    kind = classify_neighbour(eta_i, b_i, eta_k, b_k, closed_k)
+    cut, over = sill_rule(eta_i, b_i, eta_k, kind, sill_k)
     real_x = h_k * ((f * rx) * inv_mx) + (b_k - eta_i) * wx_k
     real_y = h_k * ((f * ry) * inv_my) + (b_k - eta_i) * wy_k
     fall = kind == WATERFALL
-    return ((real_x if kind == REAL else (-(h_half * wx_k) if fall else 0.0)),
-            (real_y if kind == REAL else (-(h_half * wy_k) if fall else 0.0)))
+    spill = sill_k - eta_i
+    return ((0.0 if cut else (spill * wx_k if over else (
+                real_x if kind == REAL else (-(h_half * wx_k) if fall else 0.0)))),
+            (0.0 if cut else (spill * wy_k if over else (
+                real_y if kind == REAL else (-(h_half * wy_k) if fall else 0.0)))))
 
 
 @njit(**KERNEL)
@@ -345,52 +379,64 @@ def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
                 js, jn, iw, ie = jj - 1, jj + 1, ii - 1, ii + 1  # the 3x3 block
                 h = h0[jj, ii]
                 sources += 0 if source[j, i] == 0.0 else 1
-                h_new = h + tau * _sink_limited(source[j, i], h, tau)
+                h_new = _depth_after_source(source[j, i], h, tau)
                 h_half = hp[jj, ii]
                 b_i = bp[jj, ii]
                 eta_i = h_half + b_i
                 dxi = dxp[jj, ii]
                 dyi = dyp[jj, ii]
+                sill_s = sill(bp[js, ii], closed[js, ii])
+                sill_n = sill(bp[jn, ii], closed[jn, ii])
+                sill_w = sill(bp[jj, iw], closed[jj, iw])
+                sill_e = sill(bp[jj, ie], closed[jj, ie])
                 # The 3x3 block written out, so that the cell loop is innermost
                 # and vectorises (summed in the order of a loop over rows);
                 # r_i - r_k = (r0_i - r0_k) + (d_i - d_k).
                 gx = gy = 0.0
-                tx, ty = _moving_term(hp[js, iw], bp[js, iw], closed[js, iw], pair_ne[b, down, iw],
+                tx, ty = _moving_term(hp[js, iw], bp[js, iw], closed[js, iw], min(sill_w, sill_s),
+                                      pair_ne[b, down, iw],
                                       dx + (dxi - dxp[js, iw]), dy + (dyi - dyp[js, iw]),
                                       wx[0, 0], wy[0, 0], eta_i, b_i, h_half, inv_mx, inv_my)
                 gx += tx
                 gy += ty
-                tx, ty = _moving_term(hp[js, ii], bp[js, ii], closed[js, ii], pair_n[b, down, ii],
+                tx, ty = _moving_term(hp[js, ii], bp[js, ii], closed[js, ii], -math.inf,
+                                      pair_n[b, down, ii],
                                       (dxi - dxp[js, ii]), dy + (dyi - dyp[js, ii]),
                                       wx[0, 1], wy[0, 1], eta_i, b_i, h_half, inv_mx, inv_my)
                 gx += tx
                 gy += ty
-                tx, ty = _moving_term(hp[js, ie], bp[js, ie], closed[js, ie], pair_nw[b, down, ie],
+                tx, ty = _moving_term(hp[js, ie], bp[js, ie], closed[js, ie], min(sill_e, sill_s),
+                                      pair_nw[b, down, ie],
                                       -dx + (dxi - dxp[js, ie]), dy + (dyi - dyp[js, ie]),
                                       wx[0, 2], wy[0, 2], eta_i, b_i, h_half, inv_mx, inv_my)
                 gx += tx
                 gy += ty
-                tx, ty = _moving_term(hp[jj, iw], bp[jj, iw], closed[jj, iw], pair_e[b, iw],
+                tx, ty = _moving_term(hp[jj, iw], bp[jj, iw], closed[jj, iw], -math.inf,
+                                      pair_e[b, iw],
                                       dx + (dxi - dxp[jj, iw]), (dyi - dyp[jj, iw]),
                                       wx[1, 0], wy[1, 0], eta_i, b_i, h_half, inv_mx, inv_my)
                 gx += tx
                 gy += ty
-                tx, ty = _moving_term(hp[jj, ie], bp[jj, ie], closed[jj, ie], pair_e[b, ii],
+                tx, ty = _moving_term(hp[jj, ie], bp[jj, ie], closed[jj, ie], -math.inf,
+                                      pair_e[b, ii],
                                       -dx + (dxi - dxp[jj, ie]), (dyi - dyp[jj, ie]),
                                       wx[1, 2], wy[1, 2], eta_i, b_i, h_half, inv_mx, inv_my)
                 gx += tx
                 gy += ty
-                tx, ty = _moving_term(hp[jn, iw], bp[jn, iw], closed[jn, iw], pair_nw[b, up, ii],
+                tx, ty = _moving_term(hp[jn, iw], bp[jn, iw], closed[jn, iw], min(sill_w, sill_n),
+                                      pair_nw[b, up, ii],
                                       dx + (dxi - dxp[jn, iw]), -dy + (dyi - dyp[jn, iw]),
                                       wx[2, 0], wy[2, 0], eta_i, b_i, h_half, inv_mx, inv_my)
                 gx += tx
                 gy += ty
-                tx, ty = _moving_term(hp[jn, ii], bp[jn, ii], closed[jn, ii], pair_n[b, up, ii],
+                tx, ty = _moving_term(hp[jn, ii], bp[jn, ii], closed[jn, ii], -math.inf,
+                                      pair_n[b, up, ii],
                                       (dxi - dxp[jn, ii]), -dy + (dyi - dyp[jn, ii]),
                                       wx[2, 1], wy[2, 1], eta_i, b_i, h_half, inv_mx, inv_my)
                 gx += tx
                 gy += ty
-                tx, ty = _moving_term(hp[jn, ie], bp[jn, ie], closed[jn, ie], pair_ne[b, up, ii],
+                tx, ty = _moving_term(hp[jn, ie], bp[jn, ie], closed[jn, ie], min(sill_e, sill_n),
+                                      pair_ne[b, up, ii],
                                       -dx + (dxi - dxp[jn, ie]), -dy + (dyi - dyp[jn, ie]),
                                       wx[2, 2], wy[2, 2], eta_i, b_i, h_half, inv_mx, inv_my)
                 gx += tx
@@ -412,7 +458,7 @@ def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
                 hv1[jj, ii] = 0.0 if cl else hv
                 dx1[jj, ii] = 0.0 if cl else disp_x
                 dy1[jj, ii] = 0.0 if cl else disp_y
-            # a row without sources applies exactly nothing (sigma = max(0, -h/tau) = 0)
+            # a row without sources applies exactly nothing (h + tau max(0, -h/tau) = h)
             row_source[j] = _applied_source(j, tau, h0, closed, source) if sources > 0 else 0.0
 
 
@@ -474,16 +520,20 @@ def limit_mass_fluxes(fx, fy, theta):
 
 
 @njit(**KERNEL)
-def apply_fluxes(tau, dx, dy, h1, hu1, hv1, closed, fx, fy, theta, depth, hu, hv):
+def apply_fluxes(tau, dx, dy, h1, hu1, hv1, closed, fx, fy, theta, depth, hu, hv, bad):
     """Update (22): ``q^{n+1} = <q>^{n+1} - tau/h (flux differences)``, into the
     unpadded state arrays, with the mass fluxes already limited and the
     momentum fluxes limited here by the same donor factors. Both directions
     are summed before subtracting, so a problem and its transpose round
-    identically. Closed cells are left as they are."""
+    identically. Closed cells are left as they are. ``bad[j]`` counts the
+    active cells of row j whose update is not finite (a NaN depth would be
+    written as a dry cell): the solver's own failure, as its inputs were
+    checked, which the caller reports as such."""
     ny, nx = depth.shape
     rx = tau / dx
     ry = tau / dy
     for j in prange(0, ny):
+        nbad = 0
         for i in range(nx):
             jj, ii = j + G, i + G
             tw = _donor_factor(fx[0, j, i], theta[jj, ii - 1], theta[jj, ii])
@@ -501,6 +551,8 @@ def apply_fluxes(tau, dx, dy, h1, hu1, hv1, closed, fx, fy, theta, depth, hu, hv
             depth[j, i] = depth[j, i] if cl else (h if wet else 0.0)
             hu[j, i] = hu[j, i] if cl else (m_u if wet else 0.0)
             hv[j, i] = hv[j, i] if cl else (m_v if wet else 0.0)
+            nbad += 0 if (cl | (math.isfinite(h) & math.isfinite(m_u) & math.isfinite(m_v))) else 1
+        bad[j] = nbad
 
 
 @njit(cache=True)
