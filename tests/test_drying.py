@@ -90,9 +90,9 @@ def test_the_solver_reports_its_own_non_finite_state_as_an_internal_failure(monk
     s.step()
     original = stages.apply_fluxes
 
-    def failing(tau, dx, dy, h1, *rest):
+    def failing(tau, dx, dy, h_dry, h1, *rest):
         h1[G + 2, G + 3] = np.inf  # as if the Lagrangian stage had failed
-        return original(tau, dx, dy, h1, *rest)
+        return original(tau, dx, dy, h_dry, h1, *rest)
 
     monkeypatch.setattr(stages, "apply_fluxes", failing)
     with pytest.raises(SolverInternalError, match=r"internal solver failure: the step from t = .* "
@@ -234,6 +234,22 @@ def test_hugo_site_rain_then_infiltration_stays_finite_and_bounded():
         assert_sane(s, bound)
     rain = 50e-3 / 3600 * 600.0 * dem.dx * dem.dy * np.count_nonzero(~dem.closed)
     assert 0.0 < s.volume() < rain
+
+
+def test_hugo_site_rain_onto_the_dry_dem_without_friction_keeps_speeds_bounded():
+    # Free steps from a dry start: the first wet step is 300 s long, and the
+    # positivity factors drain some cells to films of 1e-15 m that keep their
+    # discharge; the next inflow made that 944 m/s. A film now keeps the
+    # momentum of its desingularised velocity only.
+    dem = hugo_site()
+    s = CsphTvd(dem.elevation, dem.dx, dem.dy, closed=dem.closed)
+    bound = math.sqrt(2.0 * GRAVITY * relief(s))
+    s.source[...] = 50e-3 / 3600
+    for n in range(600):
+        if n == 300:
+            s.source[...] = -10e-3 / 3600
+        s.step()
+        assert_sane(s, bound)
 
 
 def test_hugo_site_infiltration_through_the_component_stays_finite():

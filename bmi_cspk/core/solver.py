@@ -636,7 +636,7 @@ class CsphTvd:
         self._fill_theta_halo()
         self._exchange(self._theta)
         stages.limit_mass_fluxes(self._fx, self._fy, self._theta)
-        stages.apply_fluxes(tau, dx, dy, self._h1, self._hu1, self._hv1, self._closed_u8,
+        stages.apply_fluxes(tau, dx, dy, hd, self._h1, self._hu1, self._hv1, self._closed_u8,
                             self._fx, self._fy, self._theta, self.depth, self.hu, self.hv, self._bad)
         if self._any_tile(self._bad.any()):
             self._report_internal_failure(tau)

@@ -520,7 +520,7 @@ def limit_mass_fluxes(fx, fy, theta):
 
 
 @njit(**KERNEL)
-def apply_fluxes(tau, dx, dy, h1, hu1, hv1, closed, fx, fy, theta, depth, hu, hv, bad):
+def apply_fluxes(tau, dx, dy, h_dry, h1, hu1, hv1, closed, fx, fy, theta, depth, hu, hv, bad):
     """Update (22): ``q^{n+1} = <q>^{n+1} - tau/h (flux differences)``, into the
     unpadded state arrays, with the mass fluxes already limited and the
     momentum fluxes limited here by the same donor factors. Both directions
@@ -546,6 +546,14 @@ def apply_fluxes(tau, dx, dy, h1, hu1, hv1, closed, fx, fy, theta, depth, hu, hv
                                  + ry * (tn * fy[1, j + 1, i] - ts * fy[1, j, i]))
             m_v = hv1[jj, ii] - (rx * (te * fx[2, j, i + 1] - tw * fx[2, j, i])
                                  + ry * (tn * fy[2, j + 1, i] - ts * fy[2, j, i]))
+            # A film thinner than h_dry keeps the momentum of its desingularised
+            # velocity, ``HU = H u(H, HU)`` (Kurganov & Petrova 2007): a cell
+            # drained to a film by the positivity factors can be left with
+            # discharge and no water, which the next step's inflow would turn
+            # into a speed of hundreds of m/s.
+            thin = h < h_dry
+            m_u = h * velocity(h, m_u, h_dry) if thin else m_u
+            m_v = h * velocity(h, m_v, h_dry) if thin else m_v
             wet = h > 0.0
             cl = closed[jj, ii] != 0
             depth[j, i] = depth[j, i] if cl else (h if wet else 0.0)
