@@ -9,7 +9,7 @@ Decisions on the open points of the paper (see ``sph``, ``riemann``,
 ``forces`` for details):
 
 * SPH gradient (13) normalised by the lattice sum, virtual particles in the
-  split form with fixed centres;
+  split form with fixed centres, a diagonal neighbour seen over its sill;
 * the Eulerian stage reconstructs the free surface ``eta`` and the velocities
   (not ``H, HU``: reconstructing ``HU`` next to thin cells gives huge face
   velocities), with the paper's virtual-particle rule for neighbours that are
@@ -18,6 +18,8 @@ Decisions on the open points of the paper (see ``sph``, ``riemann``,
   flux of the advective system with shallow-water wave speeds;
 * the time step (26) from the state at ``t^n``, summed over directions;
 * positivity by scaling the outgoing fluxes of a draining cell (no clipping);
+  a sink removes the water with its momentum, a film below ``dry_depth``
+  keeps only that of its desingularised velocity;
 * friction point-implicit in (16)/(19), Coriolis by the trapezoidal rule.
 """
 
