@@ -66,6 +66,7 @@ def _communicate(s):
     s._exchange(s._hp, s._dxp, s._dyp)
     s._exchange(s._h1, s._hu1, s._hv1, s._dx1, s._dy1)
     s._exchange(s._theta)
+    s._any_tile(False)
 
 
 def _time_steps(solver, steps, repeat, barrier, step):
