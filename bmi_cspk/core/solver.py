@@ -9,7 +9,7 @@ Decisions on the open points of the paper (see ``sph``, ``riemann``,
 ``forces`` for details):
 
 * SPH gradient (13) normalised by the lattice sum, virtual particles in the
-  split form with fixed centres;
+  split form with fixed centres, a diagonal neighbour seen over its sill;
 * the Eulerian stage reconstructs the free surface ``eta`` and the velocities
   (not ``H, HU``: reconstructing ``HU`` next to thin cells gives huge face
   velocities), with the paper's virtual-particle rule for neighbours that are
@@ -18,6 +18,8 @@ Decisions on the open points of the paper (see ``sph``, ``riemann``,
   flux of the advective system with shallow-water wave speeds;
 * the time step (26) from the state at ``t^n``, summed over directions;
 * positivity by scaling the outgoing fluxes of a draining cell (no clipping);
+  a sink removes the water with its momentum, a film below ``dry_depth``
+  keeps only that of its desingularised velocity;
 * friction point-implicit in (16)/(19), Coriolis by the trapezoidal rule.
 """
 
@@ -55,7 +57,8 @@ from .riemann import RIEMANN_SOLVERS
 from .sampling import point_stencils, sample_points, sample_stage
 from .sph import lattice_weights
 
-__all__ = ["CHECKPOINT_VERSION", "CsphTvd", "landing_step", "parse_boundary", "read_checkpoint_extra"]
+__all__ = ["CHECKPOINT_VERSION", "CsphTvd", "SolverInternalError", "landing_step", "parse_boundary",
+           "read_checkpoint_extra"]
 
 #: The ``dry_depth`` range accepted [m]: a desingularisation depth (of order
 #: 1e-6 m) whose fourth power stays a normal float64.
@@ -72,6 +75,11 @@ _FRICTION_NAMES = {FRICTION_NONE: "none", FRICTION_MANNING: "manning", FRICTION_
 # those of the infiltration law's parameters and state the other.
 _EXTRA_PREFIX = "extra."
 _INFILTRATION_PREFIX = "infiltration."
+
+
+class SolverInternalError(RuntimeError):
+    """A step produced a non-finite state from valid inputs: a failure of the
+    solver itself, not of its input (which raises ``ValueError``)."""
 
 
 def _as_field(value, shape, name, *, allow_nan=None):
@@ -630,6 +638,25 @@ class CsphTvd:
                 raise ValueError(f"{name}: {int(bad.sum())} active cell(s) are {what} "
                                  f"(first at row {j}, column {i}, value {float(arr[j, i])!r})")
 
+    def _report_internal_failure(self, tau):
+        """The step from ``self.time`` over ``tau`` wrote a non-finite value
+        from valid inputs: a failure of the solver, not of the input."""
+        rows = np.flatnonzero(self._bad)
+        where = "in another tile"
+        if rows.size:
+            j = rows[0]
+            written = ~(np.isfinite(self.depth[j]) & np.isfinite(self.hu[j]) & np.isfinite(self.hv[j]))
+            columns = np.flatnonzero(written & ~self.closed[j])
+            cell = f"row {j}"  # a NaN depth is written as a dry cell
+            if columns.size:
+                i = columns[0]
+                cell += (f", column {i} (depth {float(self.depth[j, i])!r}, hu {float(self.hu[j, i])!r}, "
+                         f"hv {float(self.hv[j, i])!r})")
+            where = f"in {int(self._bad.sum())} active cell(s), first at {cell}"
+        raise SolverInternalError(
+            f"internal solver failure: the step from t = {self.time!r} s over {tau!r} s wrote "
+            f"non-finite values {where}; the inputs were valid, please report this")
+
     def stable_dt(self):
         """The time step (26) for the current state [s]."""
         self._load()
@@ -732,8 +759,10 @@ class CsphTvd:
         self._fill_theta_halo()
         self._exchange(self._theta)
         stages.limit_mass_fluxes(self._fx, self._fy, self._theta)
-        stages.apply_fluxes(tau, dx, dy, self._h1, self._hu1, self._hv1, self._closed_u8,
-                            self._fx, self._fy, self._theta, self.depth, self.hu, self.hv)
+        stages.apply_fluxes(tau, dx, dy, hd, self._h1, self._hu1, self._hv1, self._closed_u8,
+                            self._fx, self._fy, self._theta, self.depth, self.hu, self.hv, self._bad)
+        if self._any_tile(self._bad.any()):
+            self._report_internal_failure(tau)
         inflow, outflow = stages.boundary_exchange(self._fx, self._fy, self._halo_kinds, tau, dx, dy)
         self._sources += applied_source
         self._inflow += inflow
