@@ -101,6 +101,11 @@ def test_the_solver_reports_its_own_non_finite_state_as_an_internal_failure(monk
         s.step()
     assert not isinstance(caught.value, ValueError)
     assert isinstance(caught.value, RuntimeError)
+    # the state is the failed step's: the next step says so, it does not blame the input
+    monkeypatch.setattr(stages, "apply_fluxes", original)
+    with pytest.raises(SolverInternalError, match=r"internal solver failure: the step from t = .* "
+                                                  r"\(the state is the failed step's"):
+        s.step()
 
 
 def test_a_user_edit_between_steps_is_still_blamed_on_the_input():

@@ -356,6 +356,7 @@ class CsphTvd:
         # Infiltration (``core.infiltration``): a loss after every step, booked on its own.
         self._infiltration = None
         self._infiltrated = 0.0
+        self._failure = None  # set by a step that failed internally (``_report_internal_failure``)
 
     # ------------------------------------------------------------------ setup
     @staticmethod
@@ -592,6 +593,9 @@ class CsphTvd:
 
     # ------------------------------------------------------------------ steps
     def _load(self):
+        if self._failure is not None:
+            raise SolverInternalError(f"{self._failure} (the state is the failed step's; load a "
+                                      "checkpoint or build a new solver to go on)")
         self._shape_guard()
         self._book_external_edits()
         stages.load_tile(self.depth, self.hu, self.hv, self.bed, self._closed_u8, self.dx, self.dy,
@@ -653,9 +657,11 @@ class CsphTvd:
                 cell += (f", column {i} (depth {float(self.depth[j, i])!r}, hu {float(self.hu[j, i])!r}, "
                          f"hv {float(self.hv[j, i])!r})")
             where = f"in {int(self._bad.sum())} active cell(s), first at {cell}"
-        raise SolverInternalError(
-            f"internal solver failure: the step from t = {self.time!r} s over {tau!r} s wrote "
-            f"non-finite values {where}; the inputs were valid, please report this")
+        # the state now holds what the failed step wrote: a later step would
+        # read it as bad input, so it says what happened instead
+        self._failure = (f"internal solver failure: the step from t = {self.time!r} s over {tau!r} s "
+                         f"wrote non-finite values {where}; the inputs were valid, please report this")
+        raise SolverInternalError(self._failure)
 
     def stable_dt(self):
         """The time step (26) for the current state [s]."""
