@@ -70,12 +70,14 @@ missing files raise :class:`FileNotFoundError` naming the path.
 Numbers written as ``1e-3`` are read as numbers (YAML 1.2), not as the
 strings PyYAML's YAML 1.1 rules would make of them.
 
-Callers with keys of their own (the command line's ``rain``, ``output``,
-``reproject``) pass them as ``extra_keys``: a mapping from key to a parser
-``parser(value, key, base_dir) -> parsed`` (the helpers :func:`check_keys`,
-:func:`as_number`, :func:`as_pair` and :func:`as_path` are public so parsers
-reuse the same checks and messages), or just the key names to get the raw
-values. Parsed extras are in :attr:`Config.extra`.
+Callers with keys of their own (the ``rain``, ``output`` and ``reproject``
+of the run driver, :mod:`bmi_cspk.run`) pass them as ``extra_keys``: a
+mapping from key to a parser ``parser(value, key, base_dir) -> parsed`` (the
+helpers :func:`check_keys`, :func:`as_number`, :func:`as_pair` and
+:func:`as_path` are public so parsers reuse the same checks and messages), or
+just the key names to get the raw values. Parsed extras are in
+:attr:`Config.extra`; :func:`cell_field` reads a per-cell input (a number or
+a raster on the model grid) as :func:`build_solver` does.
 """
 
 from __future__ import annotations
@@ -103,6 +105,7 @@ __all__ = [
     "as_pair",
     "as_path",
     "build_solver",
+    "cell_field",
     "check_keys",
     "load_config",
     "load_domain",
@@ -474,7 +477,7 @@ def load_domain(config: Config, *, reproject: str | None = None) -> DEM:
     return dem_from_array(np.full(grid.shape, grid.elevation), dx, dy, x0=x0, y0=y0)
 
 
-def _field(value: float | Path, key: str, domain: DEM, *, minimum: float) -> np.ndarray:
+def cell_field(value: float | Path, key: str, domain: DEM, *, minimum: float) -> np.ndarray:
     """A per-cell field: a number everywhere, or a raster read like the DEM
     that must lie on the domain's grid, with data >= ``minimum`` on every open
     cell. Closed cells get 0."""
@@ -525,16 +528,16 @@ def build_solver(config: Config, domain: DEM | None = None):
         domain = load_domain(config)
     kind, value = config.initial.kind, config.initial.value
     if kind == "depth":
-        depth = _field(value, "initial.depth", domain, minimum=0.0)
+        depth = cell_field(value, "initial.depth", domain, minimum=0.0)
     else:
-        stage = _field(value, "initial.stage", domain, minimum=-math.inf)
+        stage = cell_field(value, "initial.stage", domain, minimum=-math.inf)
         depth = np.where(domain.closed, 0.0, np.maximum(stage - domain.elevation, 0.0))
     # Without Chezy, Manning friction is always on (n = 0 where unset, which
     # is exactly no friction) so that later edits of the solver's manning_n
     # (the BMI's Manning input) take effect.
     manning_n = None
     if config.chezy is None:
-        manning_n = _field(
+        manning_n = cell_field(
             0.0 if config.manning_n is None else config.manning_n, "manning_n", domain, minimum=0.0
         )
     return CsphTvd(

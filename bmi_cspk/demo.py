@@ -11,7 +11,7 @@ sides are open, so water leaves the domain and the volume budget shows it.
 
 :func:`run_demo` writes the case as ordinary inputs (``demo_dem.tif``,
 ``demo_initial_depth.tif``, ``demo.yaml``, which ``cspk run`` re-runs), runs it
-through :func:`bmi_cspk.cli.run_config` (NetCDF, flood-map GeoTIFFs, budget
+through :func:`bmi_cspk.run.run_config` (NetCDF, flood-map GeoTIFFs, budget
 CSV) and draws three figures:
 
 * ``demo_depth.png``: depth over a hillshade of the bed with velocity arrows
@@ -33,8 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from bmi_cspk.cli import RunSummary, Simulation, run_config
 from bmi_cspk.io import write_geotiff
+from bmi_cspk.run import RunSummary, Simulation, run_config
 from bmi_cspk.synthetic import PAPER_DAM_HEIGHT, circular_dam, floodplain_dem
 
 __all__ = ["DemoCase", "DemoResult", "FULL", "QUICK", "run_demo"]

@@ -21,12 +21,12 @@ import pytest
 import rasterio
 from test_parallel import MPIEXEC, needs_mpi
 
-from bmi_cspk import cli
-from bmi_cspk.cli import MAX_RECORDS, Simulation, main, record_times, run_config
+from bmi_cspk.cli import main
 from bmi_cspk.core.solver import CsphTvd
 from bmi_cspk.io import dem_from_array, read_dem, write_geotiff
 from bmi_cspk.io.atomic import replaced_atomically
 from bmi_cspk.io.maps import MAPS
+from bmi_cspk.run import MAX_RECORDS, Simulation, StopOnSignal, record_times, run_config
 
 ROOT = Path(__file__).resolve().parents[1]
 # Subprocesses import the package of this tree; one numba thread each.
@@ -238,7 +238,7 @@ def test_the_cli_installs_no_handler_over_an_ignored_signal(monkeypatch):
     monkeypatch.setattr(signal, "getsignal", lambda number: signal.SIG_IGN)
     installed = []
     monkeypatch.setattr(signal, "signal", lambda number, handler: installed.append(number))
-    with cli.StopOnSignal() as stop:
+    with StopOnSignal() as stop:
         assert stop() == 0
     assert installed == []
 
@@ -281,13 +281,13 @@ def test_an_uncaught_error_on_one_rank_of_a_python_script_ends_every_rank():
 @pytest.mark.mpi
 def test_an_error_on_one_rank_of_cspk_run_ends_every_rank(tmp_path):
     # cspk run with a RuntimeError on rank 1 at its 50th step
-    code = ("import sys, time\nfrom bmi_cspk import cli\nstep = cli.Simulation._step\n"
+    code = ("import sys, time\nfrom bmi_cspk import cli, run\nstep = run.Simulation._step\n"
             "def failing(self, target):\n"
             "    if self.solver.comm.rank == 1 and self.solver.n_steps == 50:\n"
             "        print(f'raising at {time.time()!r}', file=sys.stderr, flush=True)\n"
             "        raise RuntimeError('a failure on rank 1 only')\n"
             "    step(self, target)\n"
-            "cli.Simulation._step = failing\n"
+            "run.Simulation._step = failing\n"
             f"sys.exit(cli.main(['--quiet', 'run', {str(_config(tmp_path))!r}]))\n")
     process = _start([MPIEXEC, "-n", "2", sys.executable, "-c", code])
     _, err = _end(process, 300)

@@ -1,0 +1,962 @@
+"""The run driver of ``cspk run``: a YAML config run to its end with rain, records
+and flood maps (:func:`run_config`, :class:`Simulation`, :class:`RunOutputs`).
+
+The command line (:mod:`bmi_cspk.cli`) only parses its arguments and prints
+what this module returns; :mod:`bmi_cspk.demo` runs its case through it too.
+
+Configuration
+-------------
+The keys of :mod:`bmi_cspk.config` (``dem`` or ``grid``, ``initial``,
+``boundaries``, ``manning_n``, ``end_time``, ...; ``end_time`` is required
+here) and three more:
+
+``rain``
+    Rainfall, one of
+
+    * a number: a uniform rate in **m/s** (``1.4e-5`` is about 50 mm/h);
+    * ``{rate: 50, units: mm/h}``: a uniform rate in the given units
+      (``m/s``, ``mm/s`` or ``mm/h``; ``units`` defaults to ``m/s``);
+    * a raster path, or ``{raster: rain.tif, units: mm/h}``: a rate per cell
+      (units default ``m/s``) on the model grid (same shape, cell size and
+      origin as the DEM, data on every open cell, >= 0);
+    * ``{times: [0, 1800, 3600], rates: [20, 50, 0], units: mm/h,
+      interpolation: step}``: a uniform hyetograph, times in s from the start
+      of the run (increasing, >= 0). ``interpolation: step`` (the default)
+      holds ``rates[i]`` from ``times[i]`` to ``times[i+1]``; ``linear``
+      interpolates between the points. There is no rain before ``times[0]``;
+      the last rate holds after the last time (end a storm with a rate of 0).
+
+    The rain is the solver's ``source`` (m/s), set before every step: steps
+    never straddle a time of the series, and a linear series is sampled at
+    the middle of each step. That step's length is forecast: the previous
+    step's if it was a free CFL step (the state has moved one step since),
+    else the solver's stable step now (exact). The rain volume is therefore
+    exact for constant and step rain and exact to that forecast for linear
+    rain; the volume budget counts the rain actually applied.
+``output``
+    ``{path: out.nc, interval: 60.0, maps: [max_depth, hazard], wet_threshold: 0.01}``:
+
+    * ``path``: the CF NetCDF file of depth, stage, u, v (default
+      ``<config name>.nc``); relative paths are resolved against the
+      config's folder and missing folders are created;
+    * ``interval``: seconds between records (default a tenth of
+      ``end_time``); records are written at 0, every ``interval`` and at
+      ``end_time``, at most :data:`MAX_RECORDS` after 0;
+    * ``maps``: the flood maps written as GeoTIFFs ``<path stem>_<name>.tif``
+      beside the NetCDF file, any of ``max_depth``, ``max_speed``,
+      ``arrival_time``, ``final_depth``, ``hazard`` (default all; ``[]`` for
+      none). Maps are updated after **every** step, so maxima and arrival
+      times are exact to the step, not sampled at output times, and written
+      at every record (tagged ``time_s``);
+    * ``wet_threshold``: depth (m) above which a cell counts as flooded for
+      ``arrival_time`` (default 0.01).
+
+    * ``checkpoint``: ``{interval: 3600, keep: 2}`` writes restart files
+      ``<path stem>_checkpoint_<record>.npz`` beside the NetCDF file (see
+      below); ``interval`` is in model seconds (> 0, required), ``keep`` the
+      number of newest files kept (default 2). Checkpoints are taken at output
+      records, so they do not change the steps: at the first record at least
+      ``interval`` after the previous checkpoint (none at ``end_time``).
+
+    The volume budget at each record goes to ``<path stem>_budget.csv``,
+    rewritten at every record like the maps (:class:`RunOutputs`).
+``reproject``
+    ``utm`` warps a DEM in geographic degrees (or in another CRS) to the
+    WGS 84 UTM zone of its centre (see :func:`bmi_cspk.io.read_dem`).
+    Raster fields (``initial``, ``manning_n``, ``rain``) must already be on
+    the model grid.
+
+Hot start
+---------
+``cspk run CONFIG --resume FILE`` continues a run from one of its checkpoints
+(:meth:`bmi_cspk.core.solver.CsphTvd.save` with the run's own arrays as
+extras): the solver (state, bed, inputs, options, clock, budget) comes from
+the file, the config gives the rain (read at the checkpoint's time on: the
+series' position follows from the clock), the outputs and ``end_time``
+(which may be later than before). The flood-map accumulators, the budget
+rows and the record position are restored, and the NetCDF file's records up
+to the checkpoint are kept (copied into the new file), so every output
+equals that of the uninterrupted run bit for bit. The config's grid
+must have the checkpoint's shape and its record times up to the checkpoint
+must be the checkpoint's. Under ``mpiexec`` the root rank reads the file
+and the tiles take over the whole-grid state; a checkpoint holds the whole
+grid whatever the number of ranks that wrote it, so a run may resume on
+another number of ranks (or serially).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bmi_cspk.config import (
+    as_number,
+    as_path,
+    build_solver,
+    cell_field,
+    check_keys,
+    load_config,
+    load_domain,
+)
+from bmi_cspk.core.solver import CsphTvd, landing_step, read_checkpoint_extra
+from bmi_cspk.io import DEM, FloodMaps, NetCDFWriter, write_geotiff
+from bmi_cspk.io.atomic import replaced_atomically
+from bmi_cspk.io.maps import MAPS
+from bmi_cspk.parallel.launch import mpi_world_size
+
+__all__ = [
+    "EXTRA_KEYS",
+    "MAX_RECORDS",
+    "CheckpointSpec",
+    "Checkpoints",
+    "OutputSpec",
+    "RainSpec",
+    "RunOutputs",
+    "RunSummary",
+    "Simulation",
+    "StopOnSignal",
+    "parse_output",
+    "parse_rain",
+    "parse_reproject",
+    "record_times",
+    "run_config",
+]
+
+#: Factors from the accepted rain units to m/s.
+RAIN_UNITS = {"m/s": 1.0, "mm/s": 1.0e-3, "mm/h": 1.0e-3 / 3600.0}
+RAIN_INTERPOLATIONS = ("step", "linear")
+RAIN_KEYS = ("rate", "raster", "times", "rates", "units", "interpolation")
+OUTPUT_KEYS = ("path", "interval", "maps", "wet_threshold", "checkpoint")
+CHECKPOINT_KEYS = ("interval", "keep")
+#: Columns of the volume budget (``Simulation.budget``, ``*_budget.csv``), all m3 but the last.
+BUDGET_COLUMNS = ("time_s", "storage_m3", "sources_m3", "boundary_inflow_m3",
+                  "boundary_outflow_m3", "closure_error")
+#: The most records (NetCDF time steps, budget rows) a run may take: each one writes every output.
+MAX_RECORDS = 100_000
+# Two times closer than this fraction of the larger (or than this many seconds
+# near 0) are the same time: s.time + (t - s.time) can miss t by an ulp.
+_TIME_TOLERANCE = 1e-9
+# The progress bar's postfix (which costs a volume sum) is refreshed at most this often [s].
+_PROGRESS_REFRESH = 0.25
+
+
+
+def _reached(now: float, target: float) -> bool:
+    return target - now <= _TIME_TOLERANCE * max(1.0, abs(target))
+
+
+# ---------------------------------------------------------------- config extras
+@dataclass(frozen=True)
+class RainSpec:
+    """Rainfall: ``rate(t) * pattern`` in m/s.
+
+    ``times`` [s] and ``rates`` [m/s] are the hyetograph (a constant rain is
+    one point at t = 0), read with ``interpolation`` ``"step"`` or
+    ``"linear"``; no rain before ``times[0]``, the last rate after the last
+    time. ``raster`` is the path of a per-cell pattern (None: uniform, 1 on
+    every open cell); with a raster the single rate is its unit factor.
+    """
+
+    times: tuple[float, ...]
+    rates: tuple[float, ...]
+    interpolation: str = "step"
+    raster: Path | None = None
+
+    def rate(self, t: float) -> float:
+        """The rate factor at time ``t`` [s]."""
+        times = self.times
+        if t < times[0] - _TIME_TOLERANCE * max(1.0, abs(times[0])):
+            return 0.0
+        if self.interpolation == "linear":
+            return float(np.interp(t, times, self.rates))
+        index = int(np.searchsorted(times, t + _TIME_TOLERANCE * max(1.0, abs(t)), "right")) - 1
+        return self.rates[index]
+
+    def next_change(self, t: float) -> float:
+        """The first time of the series after ``t`` (``inf`` if none)."""
+        for moment in self.times:
+            if not _reached(t, moment):
+                return moment
+        return math.inf
+
+
+def parse_rain(value: Any, key: str, base_dir: Path) -> RainSpec:
+    """Parse the ``rain`` key (see the module docstring) into a :class:`RainSpec`."""
+    if isinstance(value, (str, Path)):
+        return RainSpec((0.0,), (1.0,), raster=as_path(value, key, base_dir))
+    if not isinstance(value, Mapping):
+        return RainSpec((0.0,), (as_number(value, key, minimum=0.0),))
+    check_keys(value, RAIN_KEYS, key)
+    kinds = [name for name in ("rate", "raster", "times") if name in value]
+    if len(kinds) != 1:
+        raise ValueError(f"{key} must give exactly one of 'rate', 'raster' and 'times' "
+                         f"(with 'rates'); got {', '.join(value) or 'nothing'}")
+    units = value.get("units", "m/s")
+    if units not in RAIN_UNITS:
+        raise ValueError(f"{key}.units must be one of {', '.join(RAIN_UNITS)}; got {units!r}")
+    factor = RAIN_UNITS[units]
+    (kind,) = kinds
+    if kind != "times":
+        for name in ("rates", "interpolation"):
+            if name in value:
+                raise ValueError(f"{key}.{name} goes with {key}.times, not with {key}.{kind}")
+        if kind == "raster":
+            return RainSpec((0.0,), (factor,), raster=as_path(value["raster"], f"{key}.raster",
+                                                              base_dir))
+        return RainSpec((0.0,), (factor * as_number(value["rate"], f"{key}.rate", minimum=0.0),))
+
+    if "rates" not in value:
+        raise ValueError(f"{key}.times needs {key}.rates, one rate per time")
+    times, rates = (_number_list(value[name], f"{key}.{name}") for name in ("times", "rates"))
+    if len(times) != len(rates):
+        raise ValueError(f"{key}.times and {key}.rates must have the same length; got "
+                         f"{len(times)} times and {len(rates)} rates")
+    if times[0] < 0.0:
+        raise ValueError(f"{key}.times must be >= 0 (seconds from the start); got {times[0]!r}")
+    if any(later <= earlier for earlier, later in zip(times, times[1:])):
+        raise ValueError(f"{key}.times must be strictly increasing; got {list(times)}")
+    if min(rates) < 0.0:
+        raise ValueError(f"{key}.rates must be >= 0; got {min(rates)!r}")
+    interpolation = value.get("interpolation", "step")
+    if interpolation not in RAIN_INTERPOLATIONS:
+        raise ValueError(f"{key}.interpolation must be one of {', '.join(RAIN_INTERPOLATIONS)}; "
+                         f"got {interpolation!r}")
+    return RainSpec(times, tuple(factor * rate for rate in rates), interpolation)
+
+
+def _number_list(value: Any, key: str) -> tuple[float, ...]:
+    if not isinstance(value, (list, tuple)) or not value:
+        raise ValueError(f"{key} must be a non-empty list of numbers; got {value!r}")
+    return tuple(as_number(item, f"{key}[{i}]") for i, item in enumerate(value))
+
+
+@dataclass(frozen=True)
+class CheckpointSpec:
+    """Restart files: one at the first output record at least ``interval``
+    model seconds after the previous one; the ``keep`` newest are kept."""
+
+    interval: float
+    keep: int = 2
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    """Outputs of a run: NetCDF ``path`` and record ``interval`` [s] (None:
+    the defaults of :func:`run_config`), the flood ``maps`` to write, the
+    ``wet_threshold`` [m] of the arrival time and the ``checkpoint`` files."""
+
+    path: Path | None = None
+    interval: float | None = None
+    maps: tuple[str, ...] = tuple(MAPS)
+    wet_threshold: float = 0.01
+    checkpoint: CheckpointSpec | None = None
+
+
+def parse_output(value: Any, key: str, base_dir: Path) -> OutputSpec:
+    """Parse the ``output`` key (see the module docstring) into an :class:`OutputSpec`."""
+    check_keys(value, OUTPUT_KEYS, key)
+    spec = {}
+    if "path" in value:
+        path = value["path"]
+        if not isinstance(path, str) or not path:
+            raise ValueError(f"{key}.path must be a file path; got {path!r}")
+        path = Path(path).expanduser()
+        spec["path"] = path if path.is_absolute() else base_dir / path
+    if "interval" in value:
+        spec["interval"] = as_number(value["interval"], f"{key}.interval", minimum=0.0,
+                                     strict=True)
+    if "maps" in value:
+        maps = value["maps"]
+        if not isinstance(maps, (list, tuple)):
+            raise ValueError(f"{key}.maps must be a list of map names from "
+                             f"{', '.join(MAPS)}; got {maps!r}")
+        for name in maps:
+            if name not in MAPS:
+                raise ValueError(f"{key}.maps: unknown map {name!r}; choose from "
+                                 f"{', '.join(MAPS)}")
+        spec["maps"] = tuple(dict.fromkeys(maps))
+    if "wet_threshold" in value:
+        spec["wet_threshold"] = as_number(value["wet_threshold"], f"{key}.wet_threshold",
+                                          minimum=0.0)
+    if "checkpoint" in value:
+        spec["checkpoint"] = _parse_checkpoint(value["checkpoint"], f"{key}.checkpoint")
+    return OutputSpec(**spec)
+
+
+def _parse_checkpoint(value: Any, key: str) -> CheckpointSpec:
+    check_keys(value, CHECKPOINT_KEYS, key)
+    if "interval" not in value:
+        raise ValueError(f"{key}.interval is required: model seconds between restart files")
+    interval = as_number(value["interval"], f"{key}.interval", minimum=0.0, strict=True)
+    keep = value.get("keep", CheckpointSpec.keep)
+    if isinstance(keep, bool) or not isinstance(keep, int) or keep < 1:
+        raise ValueError(f"{key}.keep must be a whole number of files >= 1; got {keep!r}")
+    return CheckpointSpec(interval, keep)
+
+
+def parse_reproject(value: Any, key: str, base_dir: Path) -> str | None:
+    """Parse the ``reproject`` key: ``utm`` or null."""
+    if value not in (None, "utm"):
+        raise ValueError(f"{key} must be 'utm' (or null for none); got {value!r}")
+    return value
+
+
+#: The keys ``cspk run`` adds to :func:`bmi_cspk.config.load_config`.
+EXTRA_KEYS: Mapping[str, Callable[[Any, str, Path], Any]] = {
+    "rain": parse_rain,
+    "output": parse_output,
+    "reproject": parse_reproject,
+}
+
+
+# ------------------------------------------------------------------- simulation
+def record_times(end_time: float, interval: float) -> list[float]:
+    """The record times of a run: 0, every ``interval`` [s] and ``end_time``.
+
+    Raises a ValueError naming ``output.interval`` when they would be more
+    than :data:`MAX_RECORDS` (an interval of 1e-9 s would make billions).
+    """
+    count = end_time / interval * (1.0 + _TIME_TOLERANCE)
+    if not count < MAX_RECORDS + 1:  # at most MAX_RECORDS after t = 0; also refuses inf and NaN
+        raise ValueError(f"output.interval {interval:g} s makes {count:.3g} records up to end_time "
+                         f"{end_time:g} s, more than the {MAX_RECORDS} allowed; choose an interval of "
+                         f"at least {end_time / MAX_RECORDS:.3g} s")
+    times = [k * interval for k in range(math.floor(count) + 1)]
+    if not _reached(times[-1], end_time):
+        times.append(end_time)
+    times[-1] = end_time
+    return times
+
+
+class _RainForcing:
+    """Writes a :class:`RainSpec` into a solver's ``source`` before each step."""
+
+    def __init__(self, spec: RainSpec, domain: DEM):
+        self.spec = spec
+        if spec.raster is None:
+            self.pattern = np.where(domain.closed, 0.0, 1.0)
+        else:
+            self.pattern = cell_field(spec.raster, "rain", domain, minimum=0.0)
+        self._applied = None
+
+    def next_change(self, t: float) -> float:
+        return self.spec.next_change(t)
+
+    def apply(self, solver, limit: float, cfl_known: bool) -> None:
+        """Set the source for the next step, which is at most ``limit`` long.
+
+        A linear series is sampled at the middle of the step: its length is
+        what ``step(until=...)`` makes of the stable step (``landing_step``),
+        the stable step being the previous step's when that one was a free CFL
+        step (``cfl_known``), else the solver's stable step now.
+        """
+        moment = solver.time
+        if self.spec.interpolation == "linear":
+            predicted = solver.last_dt if cfl_known else solver.stable_dt()
+            moment += 0.5 * landing_step(predicted, limit)
+        rate = self.spec.rate(moment)
+        if rate != self._applied:
+            np.multiply(self.pattern, rate, out=solver.source)
+            self._applied = rate
+
+
+@dataclass
+class RunSummary:
+    """What a finished :class:`Simulation` reports (volumes in m3, times in s)."""
+
+    shape: tuple[int, int]
+    open_cells: int
+    dx: float
+    dy: float
+    end_time: float
+    steps: int
+    dt_range: tuple[float, float]
+    wall_s: float
+    first_step_s: float
+    mass_balance: dict
+    max_depth: float
+    max_depth_at: tuple[float, float]
+    files: list[Path] = field(default_factory=list)
+    #: Where a stop request (SIGINT, SIGTERM) ended the run early: the model time
+    #: reached [s] and the signal's name; None and "" for a run that reached ``end_time``.
+    stopped_at: float | None = None
+    stopped_by: str = ""
+
+    @property
+    def cell_updates_per_s(self) -> float:
+        """Grid cells times steps over the wall time, both without the first
+        step (which compiles the numba kernels or loads them from the cache)."""
+        if self.steps < 2:
+            return math.nan
+        return self.shape[0] * self.shape[1] * (self.steps - 1) / (self.wall_s - self.first_step_s)
+
+    def lines(self) -> list[str]:
+        """The summary as text lines."""
+        budget = self.mass_balance
+        expected = (budget["initial"] + budget["sources"] + budget["boundary_inflow"]
+                    - budget["boundary_outflow"])
+        ny, nx = self.shape
+        lines = [
+            f"  grid            {nx} x {ny} cells of {self.dx:g} x {self.dy:g} m "
+            f"({self.open_cells} open)",
+            f"  simulated       {self._simulated()} in {self.steps} steps "
+            f"(dt {self.dt_range[0]:.3g} .. {self.dt_range[1]:.3g} s)",
+            f"  volume budget   initial {budget['initial']:.6g} + sources {budget['sources']:.6g}"
+            f" + inflow {budget['boundary_inflow']:.6g} - outflow "
+            f"{budget['boundary_outflow']:.6g} = {expected:.6g} m3",
+            f"                  stored {budget['storage']:.6g} m3, relative closure error "
+            f"{budget['closure_error']:.1e}",
+            f"  max depth       {self.max_depth:.3f} m at x = {self.max_depth_at[0]:.1f}, "
+            f"y = {self.max_depth_at[1]:.1f}",
+            f"  wall time       {self.wall_s:.2f} s, of which the first step (numba compile or "
+            f"cache load) {self.first_step_s:.2f} s",
+            f"  speed           {self.cell_updates_per_s:.3g} cell-updates/s after the first step",
+        ]
+        lines += [f"  wrote           {path}" for path in self.files]
+        return lines
+
+    def _simulated(self) -> str:
+        if self.stopped_at is None:
+            return f"{self.end_time:g} s"
+        return f"{self.stopped_at:g} s of {self.end_time:g} s (stopped by {self.stopped_by})"
+
+
+class Simulation:
+    """Runs a solver to ``end_time`` with rain, NetCDF records and flood maps.
+
+    Records (volume budget, the files of :class:`RunOutputs`, ``on_output``
+    callbacks) are taken at 0, every ``interval`` seconds and at ``end_time``;
+    the steps land on those times exactly. The flood maps are updated after
+    every step. A stop request (see :meth:`run`) ends the run after the
+    current step with one more record, at the time reached.
+
+    ``solver`` may be one rank's tile of a decomposed run
+    (:class:`bmi_cspk.parallel.DistributedCsphTvd`, under ``mpiexec``): the
+    rain pattern is then scattered to the tiles, the flood maps are kept per
+    tile, and records and maps are gathered to the root rank, which alone
+    writes, so the files are those of a serial run. Every rank calls the same
+    methods (they are collective).
+    """
+
+    def __init__(self, solver, domain: DEM, *, end_time: float, interval: float,
+                 rain: RainSpec | None = None, wet_threshold: float = 0.01):
+        self.solver = solver
+        self.domain = domain
+        self.end_time = float(end_time)
+        self.output_times = record_times(self.end_time, interval)
+        self.tiled = hasattr(solver, "gather")
+        self.is_root = not self.tiled or solver.comm.rank == solver.root
+        self.rain = None if rain is None else _RainForcing(rain, domain)
+        if self.rain is not None and self.tiled:
+            self.rain.pattern = solver.scatter(self.rain.pattern if self.is_root else None)
+        self.maps = FloodMaps(solver.shape, solver.closed, wet_threshold=wet_threshold)
+        self._budget_rows: list[list[float]] = []
+        # the budget CSV so far, each row formatted once (the file is rewritten at every record)
+        self._budget_csv = bytearray(",".join(BUDGET_COLUMNS).encode() + b"\n")
+        self._budget_rows_in_csv = 0
+        self._u = np.zeros(solver.shape)
+        self._v = np.zeros(solver.shape)
+        self._dt_range = [math.inf, 0.0]
+        self._cfl_known = False
+        #: The stop request that ended :meth:`run` early (a signal number), 0 if none.
+        self.stopped_by = 0
+
+    @property
+    def budget(self) -> np.ndarray:
+        """The volume budget at each record so far, one row per record, columns
+        :data:`BUDGET_COLUMNS` (time [s], storage, sources, boundary inflow and
+        outflow [m3], relative closure error)."""
+        return np.array(self._budget_rows).reshape(-1, len(BUDGET_COLUMNS))
+
+    def velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        """The solver's velocities (u, v) [m/s] in buffers the simulation owns."""
+        return self.solver.velocity(out=(self._u, self._v))
+
+    def whole(self, *arrays):
+        """Whole-grid versions of per-cell arrays of this solver (gathered on
+        the root rank of a decomposed run, ``None`` elsewhere)."""
+        if not self.tiled:
+            return arrays[0] if len(arrays) == 1 else arrays
+        return self.solver.gather(*arrays)
+
+    def _record(self, t: float, outputs, on_output) -> None:
+        mb = self.solver.mass_balance
+        row = [t, mb["storage"], mb["sources"], mb["boundary_inflow"], mb["boundary_outflow"],
+               mb["closure_error"]]
+        self._budget_rows.append(row)
+        if outputs is not None:
+            outputs.write(t)
+        if on_output is not None:
+            on_output(self, t)
+
+    def _stop_requested(self, stop) -> bool:
+        """Whether ``stop()`` asks to stop on any rank; every rank learns the
+        largest request, so all of them stop after the same step."""
+        # the solver's reduction hook: the value itself for one tile, an Allreduce MAX over tiles
+        self.stopped_by = int(self.solver._global_max(float(stop())))
+        return self.stopped_by > 0
+
+    def _step(self, target: float) -> None:
+        s = self.solver
+        stop = target
+        if self.rain is not None:
+            stop = min(stop, self.rain.next_change(s.time))
+            self.rain.apply(s, stop - s.time, self._cfl_known)
+        limit = stop - s.time
+        dt = s.step(until=stop)
+        # a step shorter than its limit took the CFL step, a forecast of the next one
+        self._cfl_known = dt < limit
+        self._dt_range = [min(self._dt_range[0], dt), max(self._dt_range[1], dt)]
+        u, v = self.velocity()
+        self.maps.update(s.time, s.depth, u, v)
+
+    def run(self, *, outputs: RunOutputs | None = None, progress: bool | None = None,
+            on_output: Callable[[Simulation, float], None] | None = None,
+            stop: Callable[[], int] | None = None,
+            checkpoints: Checkpoints | None = None) -> RunSummary:
+        """Run to ``end_time``; returns the :class:`RunSummary` (None on the
+        other ranks of a decomposed run).
+
+        ``outputs.write(t)`` (a :class:`RunOutputs`) and then
+        ``on_output(simulation, t)`` are called at each record time ``t``.
+        ``progress``: True shows a progress bar on stderr, None shows it only
+        when stderr is a terminal, False never. ``stop()``, asked after every
+        step, returns a positive number (a signal's, see :class:`StopOnSignal`)
+        to end the run there: the time reached becomes the last record, and
+        :attr:`stopped_by` and the summary say so. ``checkpoints`` is given
+        each regular record (not the one a stop makes). A restored simulation
+        (:meth:`restore`) goes on from the record after its checkpoint.
+        """
+        from tqdm import tqdm
+
+        s = self.solver
+        start_steps, start = s.n_steps, time.perf_counter()
+        if not self._budget_rows:
+            u, v = self.velocity()
+            self.maps.update(s.time, s.depth, u, v)
+            self._record(self.output_times[0], outputs, on_output)
+        disable = {True: False, None: None, False: True}[progress]  # None: only on a terminal
+        disable = disable if self.is_root else True
+        bar = tqdm(total=self.end_time, disable=disable, unit="s",
+                   bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s simulated "
+                              "[{elapsed}<{remaining}{postfix}]", leave=False)
+        refreshed, first_step = -math.inf, None
+        bar.update(s.time)
+        with bar:
+            for index in range(len(self._budget_rows), len(self.output_times)):
+                target = self.output_times[index]
+                while not _reached(s.time, target):
+                    begun = time.perf_counter()
+                    self._step(target)
+                    if first_step is None:
+                        first_step = time.perf_counter() - begun
+                    bar.update(s.time - bar.n)
+                    now = time.perf_counter()
+                    if not bar.disable and now - refreshed > _PROGRESS_REFRESH:
+                        refreshed = now
+                        bar.set_postfix_str(
+                            f"steps={s.n_steps - start_steps}, dt={s.last_dt:.3g} s, "
+                            f"volume error={s.mass_balance['closure_error']:.1e}", refresh=False)
+                    if stop is not None and self._stop_requested(stop):
+                        break
+                self._record(target if _reached(s.time, target) else s.time, outputs, on_output)
+                if self.stopped_by:
+                    break
+                if checkpoints is not None:
+                    checkpoints.record_taken(self, index)
+        wall = time.perf_counter() - start
+        max_depth = self.whole(self.maps.max_depth)
+        mass_balance = s.mass_balance
+        if not self.is_root:
+            return None
+        depth = np.where(self.domain.closed, -np.inf, max_depth)
+        j, i = np.unravel_index(int(np.argmax(depth)), depth.shape)
+        return RunSummary(
+            shape=self.domain.shape, open_cells=int((~self.domain.closed).sum()),
+            dx=self.domain.dx, dy=self.domain.dy, end_time=self.end_time,
+            steps=s.n_steps - start_steps, dt_range=tuple(self._dt_range), wall_s=wall,
+            first_step_s=first_step or 0.0,
+            mass_balance=mass_balance, max_depth=float(depth[j, i]),
+            max_depth_at=(float(self.domain.x[i]), float(self.domain.y[j])),
+            stopped_at=s.time if self.stopped_by else None, stopped_by=_signal_name(self.stopped_by))
+
+    def checkpoint_extra(self) -> dict[str, np.ndarray] | None:
+        """What a restart file keeps of the simulation besides the solver: the
+        flood-map accumulators (whole grid), the budget rows, the record times
+        so far and the step statistics. Collective; ``None`` off the root."""
+        maps = self.maps.state()
+        clock = maps.pop("clock")
+        whole = self.whole(*maps.values())
+        if not self.is_root:
+            return None
+        extra = {f"map.{name}": array for name, array in zip(maps, whole)}
+        extra.update({
+            "map.clock": clock, "budget_rows": self.budget,
+            "record_times": np.array(self.output_times[:len(self._budget_rows)]),
+            "run": np.array([*self._dt_range, float(self._cfl_known)]),
+        })
+        return extra
+
+    def restore(self, extra: Mapping[str, np.ndarray] | None) -> None:
+        """Continue from the ``extra`` arrays of a restart file
+        (:meth:`checkpoint_extra`; given on the root rank of a decomposed run,
+        ``None`` elsewhere). Collective; the solver is the checkpoint's, the
+        rain this simulation's."""
+        error = ValueError
+        small = None if extra is None else {k: v for k, v in extra.items() if not k.startswith("map.")}
+        if self.tiled:
+            from bmi_cspk.parallel.solver import CollectiveValueError
+
+            error = CollectiveValueError
+            small = self.solver.comm.bcast(small, root=self.solver.root)
+        times = small["record_times"]
+        done = len(times)
+        if done > len(self.output_times) or not np.array_equal(times, self.output_times[:done]):
+            raise error(f"the checkpoint's record times ({done} from {times[0]:g} to {times[-1]:g} s) "
+                        "are not this config's (output.interval and end_time must give the same "
+                        "records up to the checkpoint)")
+        self._budget_rows = [list(row) for row in small["budget_rows"]]
+        dt_min, dt_max, cfl_known = (float(v) for v in small["run"])
+        self._dt_range = [dt_min, dt_max]
+        self._cfl_known = bool(cfl_known)
+        # The source is the config's rain: written afresh before the next step
+        # (the same product of pattern and rate, bit for bit, for the same
+        # rain), or none.
+        if self.rain is None:
+            self.solver.source[...] = 0.0
+        state = {}
+        for name in self.maps.state():
+            value = None if extra is None else extra[f"map.{name}"]
+            if self.tiled:
+                value = (self.solver.comm.bcast(value, root=self.solver.root) if name == "clock"
+                         else self.solver.scatter(value))
+            state[name] = value
+        self.maps.restore(state)
+
+    def write_maps(self, directory: Path, prefix: str, names: Sequence[str], *,
+                   time: float | None = None) -> list[Path]:
+        """Write the flood maps ``names`` as ``<directory>/<prefix><name>.tif``,
+        each replaced whole (written beside, then renamed) and tagged
+        ``time_s``: ``time`` [s], by default that of the maps' last update."""
+        maps = [self.whole(getattr(self.maps, name)) for name in names]
+        if not self.is_root:
+            return []
+        tags = {"time_s": repr(self.maps.time if time is None else float(time))}
+        return [write_geotiff(directory / f"{prefix}{name}.tif", array, self.domain,
+                              description=MAPS[name], tags=tags)
+                for name, array in zip(names, maps)]
+
+    def write_budget(self, path: Path) -> Path:
+        """Write the volume budget of each record as CSV, replacing ``path``
+        whole (written beside, then renamed)."""
+        for row in self._budget_rows[self._budget_rows_in_csv:]:
+            self._budget_csv += (",".join(f"{value:.17g}" for value in row) + "\n").encode()
+        self._budget_rows_in_csv = len(self._budget_rows)
+        with replaced_atomically(path) as partial:
+            partial.write_bytes(self._budget_csv)
+        return path
+
+
+class Checkpoints:
+    """Writes a run's restart files ``<directory>/<stem>_checkpoint_<record>.npz``
+    at its output records (see ``output.checkpoint``) and keeps the newest.
+
+    ``last_time`` is the time of the previous checkpoint (the start, or the
+    checkpoint resumed from). A run resumed after ``resumed_records`` records
+    counts the files of its first part among those kept.
+    """
+
+    def __init__(self, spec: CheckpointSpec, directory: Path, stem: str, *,
+                 last_time: float = 0.0, resumed_records: int = 0):
+        self.spec = spec
+        self.directory, self.stem = directory, stem
+        self._last_time = last_time
+        self.files = self._taken_before(resumed_records) if resumed_records else []
+
+    def path(self, record: int) -> Path:
+        """The file of the checkpoint taken at record ``record``."""
+        return self.directory / f"{self.stem}_checkpoint_{record:06d}.npz"
+
+    def _taken_before(self, records: int) -> list[Path]:
+        """The checkpoint files in the directory taken before record
+        ``records``, oldest first."""
+        pattern = re.compile(re.escape(self.stem) + r"_checkpoint_(\d{6})\.npz")
+        found = {}
+        for path in self.directory.glob(f"{self.stem}_checkpoint_*.npz"):
+            match = pattern.fullmatch(path.name)
+            if match and int(match.group(1)) < records:
+                found[int(match.group(1))] = path
+        return [found[k] for k in sorted(found)]
+
+    def record_taken(self, simulation: Simulation, record: int) -> None:
+        """Write a checkpoint after record ``record`` if one is due. Collective."""
+        t = simulation.output_times[record]
+        if record == len(simulation.output_times) - 1 or not _reached(t, self._last_time
+                                                                      + self.spec.interval):
+            return
+        self._last_time = t
+        path = self.path(record)
+        simulation.solver.save(path, extra=simulation.checkpoint_extra())
+        if not simulation.is_root:
+            return
+        if path in self.files:
+            self.files.remove(path)
+        self.files.append(path)
+        while len(self.files) > self.spec.keep:
+            self.files.pop(0).unlink(missing_ok=True)
+
+
+#: The arrays of a restart file that ``--resume`` needs besides the solver's.
+_RUN_EXTRAS = ("record_times", "budget_rows", "run", "map.clock")
+
+
+def _run_extras(path: Path, shape: tuple[int, int], domain: DEM) -> dict[str, np.ndarray]:
+    """The run's arrays in the restart file ``path``, whose solver has grid ``shape``."""
+    if tuple(shape) != tuple(domain.shape):
+        raise ValueError(f"--resume {path}: the checkpoint's grid is {tuple(shape)} cells, the "
+                         f"config's {tuple(domain.shape)}")
+    extra = read_checkpoint_extra(path)
+    missing = [name for name in _RUN_EXTRAS if name not in extra]
+    if missing:
+        raise ValueError(f"--resume {path}: a solver's checkpoint, not one of a cspk run "
+                         f"(it lacks {', '.join(missing)})")
+    return extra
+
+
+class RunOutputs:
+    """The files of a run, all brought up to date at every record by :meth:`write`.
+
+    ``<nc_path>`` (the NetCDF, see :class:`~bmi_cspk.io.NetCDFWriter`) gets
+    the record appended; the flood maps ``<stem>_<name>.tif`` (tagged with
+    their time) and ``<stem>_budget.csv`` are rewritten, each replaced whole.
+    A run ended at any moment, even by SIGKILL, so leaves whole files that
+    hold a record reached. Collective under MPI (only the root rank writes);
+    use as a context manager or call :meth:`close`.
+    """
+
+    def __init__(self, simulation: Simulation, nc_path: Path, maps: Sequence[str], *,
+                 config_text: str | None = None):
+        self.simulation = simulation
+        self.map_names = tuple(maps)
+        self.nc_path = Path(nc_path)
+        self.prefix = f"{self.nc_path.stem}_"
+        self.budget_path = self.nc_path.parent / f"{self.prefix}budget.csv"
+        self._netcdf = None
+        if simulation.is_root:
+            self.nc_path.parent.mkdir(parents=True, exist_ok=True)
+            self._netcdf = NetCDFWriter(self.nc_path, simulation.domain, config=config_text)
+
+    @property
+    def paths(self) -> list[Path]:
+        """Every file written: the NetCDF, the maps, the budget."""
+        maps = [self.nc_path.parent / f"{self.prefix}{name}.tif" for name in self.map_names]
+        return [self.nc_path, *maps, self.budget_path]
+
+    def write(self, t: float) -> None:
+        """Write every output for the record at ``t`` [s] (the simulation's
+        budget has its row already). Collective."""
+        sim = self.simulation
+        s = sim.solver
+        fields = sim.whole(s.depth, s.stage, *sim.velocity())
+        if self._netcdf is not None:
+            self._netcdf.write(t, *fields)
+        sim.write_maps(self.nc_path.parent, self.prefix, self.map_names, time=t)
+        if sim.is_root:
+            sim.write_budget(self.budget_path)
+
+    def keep_records(self, previous: Path, count: int) -> None:
+        """Copy the first ``count`` records of the NetCDF file ``previous``
+        (a resumed run's first part) into this run's NetCDF file, bit for bit."""
+        import netCDF4
+
+        with netCDF4.Dataset(previous) as old:
+            old.set_auto_mask(False)  # the stored values bit for bit, fill values included
+            for k in range(count):
+                self._netcdf.write(float(old["time"][k]),
+                                   *(old[name][k] for name in ("depth", "stage", "u", "v")))
+
+    def close(self) -> None:
+        """Close the NetCDF file (idempotent)."""
+        if self._netcdf is not None:
+            self._netcdf.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _signal_name(number: int) -> str:
+    if not number:
+        return ""
+    try:
+        return signal.Signals(number).name
+    except ValueError:
+        return f"signal {number}"
+
+
+class StopOnSignal:
+    """While active (a context manager), SIGINT and SIGTERM ask a run to stop
+    after the current step instead of ending the process.
+
+    Pass the instance as ``stop`` to :meth:`Simulation.run` (or
+    :func:`run_config`): it returns the number of the signal received, 0
+    before any. The first signal puts back the handlers there were before, so
+    a second one acts at once (``KeyboardInterrupt``, termination). A signal
+    the parent process set to be ignored (a background job of a script) stays
+    ignored. Only the main thread can set handlers; elsewhere this does nothing.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.received = 0
+        self._previous: dict[int, Any] = {}
+
+    def __call__(self) -> int:
+        return self.received
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for number in self.SIGNALS:
+                previous = signal.getsignal(number)
+                if previous is not signal.SIG_IGN:
+                    # None: a handler set outside Python, put back as the default
+                    self._previous[number] = signal.SIG_DFL if previous is None else previous
+                    signal.signal(number, self._handle)
+        return self
+
+    def _handle(self, number, frame) -> None:
+        self.received = number
+        self._restore()
+
+    def _restore(self) -> None:
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+        self._previous.clear()
+
+    def __exit__(self, *exc):
+        self._restore()
+
+
+def run_config(path: str | Path, *, progress: bool | None = None,
+               on_output: Callable[[Simulation, float], None] | None = None,
+               stop: Callable[[], int] | None = None,
+               resume: str | Path | None = None) -> tuple[Simulation, RunSummary]:
+    """Run the simulation the YAML config ``path`` describes; write its
+    outputs (:class:`RunOutputs`, brought up to date at every record).
+
+    Returns the finished :class:`Simulation` and its :class:`RunSummary`
+    (whose ``files`` lists what was written). ``progress``, ``on_output`` and
+    ``stop`` are passed to :meth:`Simulation.run`. ``resume`` is a restart
+    file of the run to continue from (see "Hot start" in the module docstring).
+    """
+    config = load_config(path, extra_keys=EXTRA_KEYS)
+    if config.end_time == sys.float_info.max:
+        raise ValueError(f"{config.source}: end_time is required for a run (model time in s)")
+    try:  # before any slow work, and on every rank alike
+        record_times(config.end_time, _record_interval(config))
+    except ValueError as error:
+        raise ValueError(f"{config.source}: {error}") from None
+    domain = load_domain(config, reproject=config.extra.get("reproject"))
+    resume = None if resume is None else Path(resume)
+    if mpi_world_size() > 1:
+        return _run_distributed(config, domain, progress=progress, on_output=on_output, stop=stop,
+                                resume=resume)
+    if resume is None:
+        solver, extra = build_solver(config, domain), None
+    else:
+        solver = CsphTvd.load(resume)
+        extra = _run_extras(resume, solver.shape, domain)
+    return _run(config, domain, solver, extra, resumed=resume is not None, progress=progress,
+                on_output=on_output, stop=stop)
+
+
+def _run_distributed(config, domain, *, progress, on_output, stop, resume):
+    """``run_config`` under ``mpiexec -n K``: one tile per rank; only the root
+    rank writes files and gets a summary (``None`` elsewhere)."""
+    from bmi_cspk.parallel.launch import abort_on_error, build_distributed_solver
+    from bmi_cspk.parallel.solver import CollectiveValueError, DistributedCsphTvd
+
+    with abort_on_error():
+        extra = None
+        if resume is None:
+            solver = build_distributed_solver(config, domain)
+        else:
+            solver = DistributedCsphTvd.load(resume)
+            failure = None
+            if solver.comm.rank == solver.root:
+                try:
+                    extra = _run_extras(resume, solver.global_shape, domain)
+                except ValueError as error:
+                    failure = str(error)
+            failure = solver.comm.bcast(failure, root=solver.root)
+            if failure is not None:
+                raise CollectiveValueError(failure)
+        return _run(config, domain, solver, extra, resumed=resume is not None, progress=progress,
+                    on_output=on_output, stop=stop)
+
+
+def _record_interval(config) -> float:
+    """``output.interval``, by default a tenth of ``end_time``."""
+    return config.extra.get("output", OutputSpec()).interval or config.end_time / 10.0
+
+
+def _records_in(path: Path) -> int:
+    import netCDF4
+
+    try:
+        with netCDF4.Dataset(path) as nc:
+            return len(nc["time"])
+    except (OSError, KeyError):
+        return 0
+
+
+def _run(config, domain, solver, extra, *, resumed, progress, on_output, stop):
+    """Run ``solver``, fresh or ``resumed`` (``extra``: the run's arrays of
+    its restart file, on the root rank), and write the outputs."""
+    output = config.extra.get("output", OutputSpec())
+    nc_path = output.path or config.base_dir / f"{config.source.stem}.nc"
+    simulation = Simulation(solver, domain, end_time=config.end_time, interval=_record_interval(config),
+                            rain=config.extra.get("rain"), wet_threshold=output.wet_threshold)
+    if resumed:
+        simulation.restore(extra)
+    records = len(simulation.budget)
+    checkpoints = None
+    if output.checkpoint is not None:
+        checkpoints = Checkpoints(output.checkpoint, nc_path.parent, nc_path.stem, last_time=solver.time,
+                                  resumed_records=records if resumed else 0)
+    previous = None
+    if simulation.is_root and resumed:
+        # the records so far move aside while the file is rewritten (one left
+        # there by a resume that failed holds them still)
+        previous = nc_path.with_name(nc_path.name + ".before-resume")
+        source = previous if previous.exists() else nc_path
+        found = _records_in(source)
+        if found < records:
+            raise ValueError(f"--resume: {source} holds {found} records; the run's first "
+                             f"{records}, up to the checkpoint, are needed to continue it")
+        if source == nc_path:
+            os.replace(nc_path, previous)
+    config_text = config.source.read_text(encoding="utf-8") if simulation.is_root else None
+    with RunOutputs(simulation, nc_path, output.maps, config_text=config_text) as outputs:
+        if previous is not None:
+            outputs.keep_records(previous, records)
+            previous.unlink()
+        summary = simulation.run(outputs=outputs, progress=progress, on_output=on_output, stop=stop,
+                                 checkpoints=checkpoints)
+    if summary is not None:
+        summary.files = outputs.paths
+    return simulation, summary
