@@ -19,10 +19,10 @@ import numpy as np
 from landlab import Component, NodeStatus, RasterModelGrid
 
 from bmi_cspk.core.solver import CsphTvd
+from bmi_cspk.core.specs import parse_boundaries, parse_boundary
 
 # Landlab's edge names (as in ``set_closed_boundaries_at_grid_edges``) -> the core's sides.
 _EDGE_TO_SIDE = {"right": "east", "top": "north", "left": "west", "bottom": "south"}
-_OPPOSITE = {"east": "west", "west": "east", "north": "south", "south": "north"}
 
 
 def _edge_slices(shape):
@@ -116,6 +116,7 @@ def boundary_layout(status, boundaries=None):
     for edge, index in _edge_slices(status.shape).items():
         side = _EDGE_TO_SIDE[edge]
         if edge in overrides:
+            parse_boundary(overrides[edge], f"boundaries.{edge}")  # the message names the edge given
             sides[side] = overrides[edge]
             held[index] = False
         else:
@@ -125,12 +126,7 @@ def boundary_layout(status, boundaries=None):
         if any(edge in overrides for edge in edges):
             held[corner] = False
 
-    for side, spec in sides.items():
-        if (spec == "periodic") != (sides[_OPPOSITE[side]] == "periodic"):
-            raise ValueError(
-                f"the {side} side is periodic but the {_OPPOSITE[side]} side is not; "
-                "looped edges come in opposite pairs (grid.set_looped_boundaries)"
-            )
+    parse_boundaries(sides, "boundaries and looped edges (grid.set_looped_boundaries)")
     return closed, held, sides
 
 

@@ -36,9 +36,10 @@ optional):
     One spec for all four sides, or a mapping with any of the keys ``west``,
     ``east``, ``south``, ``north`` (sides left out are walls). A spec is
     ``wall``, ``open`` (transmissive), ``periodic`` (on both opposite sides),
-    ``{discharge: q}`` (inflow, m2 s-1, positive into the domain),
-    ``{depth: h}``, ``{stage: eta}`` or ``{discharge: q, depth: h}``
-    (supercritical inflow).
+    ``{discharge: q}`` (inflow, m2 s-1 into the domain, >= 0),
+    ``{depth: h}`` (h >= 0), ``{stage: eta}`` or ``{discharge: q, depth: h}``
+    (supercritical inflow, h > 0), each checked by
+    :func:`bmi_cspk.core.specs.parse_boundary`, the core's own rule.
 ``manning_n``
     Manning's n in s m^-1/3 (number >= 0 or raster path). Default: no
     Manning friction.
@@ -94,6 +95,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import yaml
 
+from bmi_cspk.core.boundaries import SIDES
+from bmi_cspk.core.specs import (
+    as_number,
+    boundary_spec,
+    check_keys,
+    parse_boundaries,
+)
+
 if TYPE_CHECKING:
     from bmi_cspk.io import DEM
 
@@ -110,11 +119,6 @@ __all__ = [
     "load_config",
     "load_domain",
 ]
-
-SIDES = ("west", "east", "south", "north")
-BOUNDARY_KINDS = ("wall", "open", "periodic")
-# The value keys a boundary mapping may combine, and the combinations allowed.
-BOUNDARY_VALUE_SETS = ({"discharge"}, {"depth"}, {"stage"}, {"discharge", "depth"})
 
 TOP_LEVEL_KEYS = (
     "dem",
@@ -205,48 +209,6 @@ _Yaml12Loader.add_implicit_resolver(
     ),
     list("-+0123456789."),
 )
-
-
-def check_keys(mapping: Any, allowed: Iterable[str], key: str) -> Mapping[str, Any]:
-    """Return ``mapping`` if it is a mapping whose keys are all in ``allowed``.
-
-    ``key`` names the mapping in messages (``"config"`` for the top level).
-    """
-    allowed = tuple(allowed)
-    if not isinstance(mapping, Mapping):
-        raise ValueError(
-            f"{key} must be a mapping with keys from {', '.join(allowed)}; "
-            f"got {mapping!r}"
-        )
-    for name in mapping:
-        if name not in allowed:
-            raise ValueError(
-                f"unknown key {_join(key, name)!r}; allowed keys"
-                f"{'' if key == 'config' else ' in ' + key}: {', '.join(allowed)}"
-            )
-    return mapping
-
-
-def as_number(
-    value: Any,
-    key: str,
-    *,
-    minimum: float = -math.inf,
-    maximum: float = math.inf,
-    strict: bool = False,
-) -> float:
-    """Return ``value`` as a finite float within ``[minimum, maximum]``
-    (open interval if ``strict``), or raise ValueError naming ``key``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{key} must be a number; got {value!r}")
-    number = float(value)
-    if not math.isfinite(number):
-        raise ValueError(f"{key} must be finite; got {number!r}")
-    inside = minimum < number < maximum if strict else minimum <= number <= maximum
-    if not inside:
-        bounds = f"({minimum:g}, {maximum:g})" if strict else f"[{minimum:g}, {maximum:g}]"
-        raise ValueError(f"{key} must be in {bounds}; got {number!r}")
-    return number
 
 
 def as_pair(value: Any, key: str, convert: Callable[[Any, str], Any]) -> tuple:
@@ -425,43 +387,7 @@ def _number_or_path(value: Any, key: str, folder: Path, *, minimum: float) -> fl
 
 
 def _parse_boundaries(raw: Any) -> dict[str, str | dict[str, float]]:
-    if isinstance(raw, Mapping):
-        check_keys(raw, SIDES, "boundaries")
-        return {
-            side: _parse_boundary(raw.get(side, "wall"), f"boundaries.{side}")
-            for side in SIDES
-        }
-    spec = _parse_boundary(raw, "boundaries")
-    return dict.fromkeys(SIDES, spec)
-
-
-def _parse_boundary(raw: Any, key: str) -> str | dict[str, float]:
-    if isinstance(raw, str):
-        if raw not in BOUNDARY_KINDS:
-            raise ValueError(
-                f"{key} must be one of {', '.join(BOUNDARY_KINDS)} or a mapping "
-                f"of discharge/depth/stage; got {raw!r}"
-            )
-        return raw
-    if not isinstance(raw, Mapping):
-        raise ValueError(
-            f"{key} must be one of {', '.join(BOUNDARY_KINDS)} or a mapping "
-            f"of discharge/depth/stage; got {raw!r}"
-        )
-    check_keys(raw, ("discharge", "depth", "stage"), key)
-    if set(raw) not in BOUNDARY_VALUE_SETS:
-        raise ValueError(
-            f"{key} must give discharge, depth, stage, or discharge and depth; "
-            f"got {', '.join(raw) or 'nothing'}"
-        )
-    return {
-        name: as_number(value, f"{key}.{name}", minimum=0.0 if name == "depth" else -math.inf)
-        for name, value in raw.items()
-    }
-
-
-def _join(parent: str, child: str) -> str:
-    return child if parent == "config" else f"{parent}.{child}"
+    return {side: boundary_spec(*codes) for side, codes in parse_boundaries(raw, "boundaries").items()}
 
 
 def load_domain(config: Config, *, reproject: str | None = None) -> DEM:

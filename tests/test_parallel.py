@@ -341,7 +341,7 @@ TILE = (r"in the tile of rank 2 \(rows 0:41, columns 36:53 of the grid; row and 
     ("nan_bed", "CollectiveValueError: " + TILE + r"bed: 1 value\(s\) are NaN or infinite"),
     ("nan_depth", "CollectiveValueError: " + TILE + r"depth: 1 active cell\(s\) are negative, NaN or infinite"),
     ("nan_source", "CollectiveValueError: " + TILE + r"source: 1 active cell\(s\) are invalid"),
-    ("boundary_spec", r"ValueError: boundaries\['west'\]\['discharge'\]: inflow discharge must be >= 0"),
+    ("boundary_spec", r"ValueError: boundaries\.west\.discharge: inflow discharge must be >= 0"),
     ("scatter_shape", r"CollectiveValueError: array: expected the grid's shape \(41, 53\), got shape \(2, 2\)"),
 ])
 def test_bad_input_on_some_ranks_raises_the_same_error_on_every_rank(launched, case, pattern):

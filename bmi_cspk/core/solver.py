@@ -33,13 +33,9 @@ import numpy as np
 
 from . import stages
 from .boundaries import (
-    BOUNDARY_KINDS,
-    DEPTH,
     DISCHARGE,
     PERIODIC,
     SIDES,
-    STAGE,
-    SUPERCRITICAL,
     G,
     apply_inflow_ghosts,
     fill_bed_ghosts,
@@ -53,9 +49,10 @@ from .infiltration import Infiltration
 from .limiters import LIMITERS
 from .riemann import RIEMANN_SOLVERS
 from .sampling import point_stencils, sample_points, sample_stage
+from .specs import boundary_spec, check_periodic_pairs, parse_boundaries, parse_boundary
 from .sph import lattice_weights
 
-__all__ = ["CHECKPOINT_VERSION", "CsphTvd", "landing_step", "parse_boundary", "read_checkpoint_extra"]
+__all__ = ["CHECKPOINT_VERSION", "CsphTvd", "landing_step", "read_checkpoint_extra"]
 
 #: The ``dry_depth`` range accepted [m]: a desingularisation depth (of order
 #: 1e-6 m) whose fourth power stays a normal float64.
@@ -94,67 +91,10 @@ def _as_field(value, shape, name, *, allow_nan=None):
     return arr
 
 
-def parse_boundary(spec, side="boundary"):
-    """Validate one side's boundary spec; returns ``(kind, q, h)`` codes."""
-    if isinstance(spec, str):
-        if spec not in BOUNDARY_KINDS:
-            raise ValueError(
-                f"boundaries[{side!r}]: unknown boundary kind {spec!r}; expected one of "
-                f"{sorted(BOUNDARY_KINDS)} or a dict with 'discharge', 'depth' or 'stage'"
-            )
-        return BOUNDARY_KINDS[spec], 0.0, 0.0
-    if not isinstance(spec, dict):
-        raise ValueError(f"boundaries[{side!r}]: expected a string or a dict, got {type(spec).__name__}")
-    keys = set(spec)
-    allowed = ({"discharge"}, {"depth"}, {"stage"}, {"discharge", "depth"})
-    if keys not in allowed:
-        raise ValueError(
-            f"boundaries[{side!r}]: unknown boundary spec keys {sorted(keys)}; expected "
-            "{'discharge': q}, {'depth': h}, {'stage': eta} or {'discharge': q, 'depth': h}"
-        )
-    vals = {}
-    for k in keys:
-        try:
-            v = float(spec[k])
-        except (TypeError, ValueError):
-            raise ValueError(f"boundaries[{side!r}][{k!r}]: expected a number, got {spec[k]!r}") from None
-        if not math.isfinite(v):
-            raise ValueError(f"boundaries[{side!r}][{k!r}]: must be finite, got {v}")
-        vals[k] = v
-    if vals.get("discharge", 0.0) < 0.0:
-        raise ValueError(f"boundaries[{side!r}]['discharge']: inflow discharge must be >= 0 "
-                         f"(m^2/s into the domain), got {vals['discharge']}")
-    if "depth" in vals and vals["depth"] < 0.0:
-        raise ValueError(f"boundaries[{side!r}]['depth']: must be >= 0, got {vals['depth']}")
-    if keys == {"discharge"}:
-        return DISCHARGE, vals["discharge"], 0.0
-    if keys == {"depth"}:
-        return DEPTH, 0.0, vals["depth"]
-    if keys == {"stage"}:
-        return STAGE, 0.0, vals["stage"]
-    if vals["depth"] <= 0.0:
-        raise ValueError(f"boundaries[{side!r}]: supercritical inflow needs depth > 0, got {vals['depth']}")
-    return SUPERCRITICAL, vals["discharge"], vals["depth"]
-
-
 def _boundary_specs(kinds, q, h):
     """The spec of each side (as ``parse_boundary`` takes it) from the kind
     codes and the discharges and depths or stages of the four sides."""
-    names = {v: k for k, v in BOUNDARY_KINDS.items()}
-    out = {}
-    for k, side in enumerate(SIDES):
-        kind = int(kinds[k])
-        if kind in names:
-            out[side] = names[kind]
-        elif kind == DISCHARGE:
-            out[side] = {"discharge": float(q[k])}
-        elif kind == DEPTH:
-            out[side] = {"depth": float(h[k])}
-        elif kind == STAGE:
-            out[side] = {"stage": float(h[k])}
-        else:
-            out[side] = {"discharge": float(q[k]), "depth": float(h[k])}
-    return out
+    return {side: boundary_spec(kinds[k], q[k], h[k]) for k, side in enumerate(SIDES)}
 
 
 # Below this many cells a step runs its kernels on one thread: a parallel
@@ -361,35 +301,22 @@ class CsphTvd:
         return v
 
     def _set_boundaries(self, boundaries):
-        if isinstance(boundaries, dict) and set(boundaries) & set(SIDES):
-            unknown = set(boundaries) - set(SIDES)
-            if unknown:
-                raise ValueError(f"boundaries: unknown side(s) {sorted(unknown)}; expected {list(SIDES)}")
-            specs = {side: boundaries.get(side, "wall") for side in SIDES}
-        else:
-            specs = {side: boundaries for side in SIDES}
-        for side, spec in specs.items():
-            self.set_boundary(side, spec, _check_pairs=False)
-        self._check_periodic_pairs()
+        codes = parse_boundaries(boundaries)
+        for k, side in enumerate(SIDES):
+            self._kinds[k], self._bc_q[k], self._bc_h[k] = codes[side]
 
-    def set_boundary(self, side, spec, *, _check_pairs=True):
+    def set_boundary(self, side, spec):
         """Change one side's boundary condition (e.g. an inflow hydrograph's q)."""
         if side not in SIDES:
             raise ValueError(f"side: unknown side {side!r}; expected one of {list(SIDES)}")
         k = SIDES.index(side)
         previous = self._kinds[k], self._bc_q[k], self._bc_h[k]
-        self._kinds[k], self._bc_q[k], self._bc_h[k] = parse_boundary(spec, side)
-        if _check_pairs:
-            try:
-                self._check_periodic_pairs()
-            except ValueError:
-                self._kinds[k], self._bc_q[k], self._bc_h[k] = previous  # a refused change leaves nothing behind
-                raise
-
-    def _check_periodic_pairs(self):
-        for a, b in ((0, 1), (2, 3)):
-            if (self._kinds[a] == PERIODIC) != (self._kinds[b] == PERIODIC):
-                raise ValueError(f"boundaries: periodic must be set on both {SIDES[a]} and {SIDES[b]}")
+        self._kinds[k], self._bc_q[k], self._bc_h[k] = parse_boundary(spec, f"boundaries.{side}")
+        try:
+            check_periodic_pairs(dict(zip(SIDES, self._kinds)))
+        except ValueError:
+            self._kinds[k], self._bc_q[k], self._bc_h[k] = previous  # a refused change leaves nothing behind
+            raise
 
     @property
     def infiltration(self):

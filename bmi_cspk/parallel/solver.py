@@ -293,12 +293,11 @@ class DistributedCsphTvd(CsphTvd):
     def _set_halo_kinds(self):
         self._halo_kinds = np.where(self._shared, PERIODIC, self._kinds).astype(np.int64)
 
-    def set_boundary(self, side, spec, *, _check_pairs=True):
+    def set_boundary(self, side, spec):
         """Change one side's boundary condition; every rank must make the same
         change (a side cannot turn periodic alone, so the exchange stays)."""
-        super().set_boundary(side, spec, _check_pairs=_check_pairs)
-        if hasattr(self, "_shared"):  # else still constructing: _allocate sets them
-            self._set_halo_kinds()
+        super().set_boundary(side, spec)
+        self._set_halo_kinds()
 
     def _exchange(self, *tiles):
         self._halo.exchange(*tiles)

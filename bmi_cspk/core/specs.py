@@ -1,0 +1,159 @@
+"""The input specs every front end shares: one parser per rule.
+
+The core (:class:`~bmi_cspk.core.solver.CsphTvd`), the YAML config
+(:mod:`bmi_cspk.config`) and the Landlab component (:mod:`bmi_cspk.component`)
+all read boundary specs through these functions, so a spec means the same and is refused with the same message
+whatever the way in. Messages name the input by ``key`` in the config's
+dotted style (``boundaries.west``, ``boundaries.west.depth``), the key a user
+of the config wrote; the core passes the names of its own arguments.
+
+>>> parse_boundary({"discharge": 0.5}, "boundaries.west")
+(3, 0.5, 0.0)
+>>> boundary_spec(*parse_boundary({"discharge": 0.5, "depth": 0.2}))
+{'discharge': 0.5, 'depth': 0.2}
+>>> parse_boundary({"depth": -1.0}, "boundaries.west")
+Traceback (most recent call last):
+...
+ValueError: boundaries.west.depth must be in [0, inf]; got -1.0
+>>> parse_boundaries({"west": "periodic"})
+Traceback (most recent call last):
+...
+ValueError: boundaries: the west side is periodic but the east side is not; periodic must be set on both west and east
+"""
+
+import math
+from collections.abc import Iterable, Mapping
+from numbers import Real
+
+from .boundaries import BOUNDARY_KINDS, DEPTH, DISCHARGE, PERIODIC, SIDES, STAGE, SUPERCRITICAL
+
+__all__ = [
+    "BOUNDARY_VALUE_SETS",
+    "as_number",
+    "boundary_spec",
+    "check_keys",
+    "check_periodic_pairs",
+    "parse_boundaries",
+    "parse_boundary",
+]
+
+#: The value keys a boundary mapping may combine, and the combinations allowed:
+#: a discharge, a depth or a stage, or a discharge with its depth (supercritical inflow).
+BOUNDARY_VALUE_SETS = ({"discharge"}, {"depth"}, {"stage"}, {"discharge", "depth"})
+_BOUNDARY_VALUE_KEYS = ("discharge", "depth", "stage")
+_KIND_NAMES = {code: name for name, code in BOUNDARY_KINDS.items()}
+_OPPOSITE_PAIRS = (("west", "east"), ("south", "north"))
+
+
+def check_keys(mapping, allowed: Iterable[str], key: str) -> Mapping:
+    """Return ``mapping`` if it is a mapping whose keys are all in ``allowed``.
+
+    ``key`` names the mapping in messages (``"config"`` for the top level).
+    """
+    allowed = tuple(allowed)
+    if not isinstance(mapping, Mapping):
+        raise ValueError(f"{key} must be a mapping with keys from {', '.join(allowed)}; got {mapping!r}")
+    for name in mapping:
+        if name not in allowed:
+            raise ValueError(
+                f"unknown key {_join(key, name)!r}; allowed keys"
+                f"{'' if key == 'config' else ' in ' + key}: {', '.join(allowed)}"
+            )
+    return mapping
+
+
+def _join(parent: str, child: str) -> str:
+    return child if parent == "config" else f"{parent}.{child}"
+
+
+def as_number(value, key: str, *, minimum: float = -math.inf, maximum: float = math.inf,
+              strict: bool = False) -> float:
+    """Return ``value`` (a real number, not a bool) as a finite float within
+    ``[minimum, maximum]`` (open interval if ``strict``), or raise ValueError naming ``key``."""
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise ValueError(f"{key} must be a number; got {value!r}")
+    number = float(value)
+    if not math.isfinite(number):
+        raise ValueError(f"{key} must be finite; got {number!r}")
+    inside = minimum < number < maximum if strict else minimum <= number <= maximum
+    if not inside:
+        bounds = f"({minimum:g}, {maximum:g})" if strict else f"[{minimum:g}, {maximum:g}]"
+        raise ValueError(f"{key} must be in {bounds}; got {number!r}")
+    return number
+
+
+def parse_boundary(spec, key: str = "boundary") -> tuple[int, float, float]:
+    """Validate one side's boundary spec; returns its ``(kind, q, h)`` codes
+    (kind from :mod:`~bmi_cspk.core.boundaries`, the discharge q [m2/s] and
+    the depth or stage h [m]; zeros where the kind has none).
+
+    A spec is ``"wall"``, ``"open"``, ``"periodic"``, ``{"discharge": q}``
+    (inflow, q >= 0 into the domain), ``{"depth": h}`` (h >= 0),
+    ``{"stage": eta}`` or ``{"discharge": q, "depth": h}`` (supercritical
+    inflow, h > 0). ``key`` names the spec in messages.
+    """
+    if isinstance(spec, str) and spec in BOUNDARY_KINDS:
+        return BOUNDARY_KINDS[spec], 0.0, 0.0
+    if not isinstance(spec, Mapping):
+        raise ValueError(f"{key} must be one of {', '.join(BOUNDARY_KINDS)} or a mapping of "
+                         f"discharge/depth/stage; got {spec!r}")
+    check_keys(spec, _BOUNDARY_VALUE_KEYS, key)
+    if set(spec) not in BOUNDARY_VALUE_SETS:
+        raise ValueError(f"{key} must give discharge, depth, stage, or discharge and depth; "
+                         f"got {', '.join(spec) or 'nothing'}")
+    values = {name: as_number(value, f"{key}.{name}", minimum=0.0 if name == "depth" else -math.inf)
+              for name, value in spec.items()}
+    q, h = values.get("discharge", 0.0), values.get("depth", values.get("stage", 0.0))
+    if q < 0.0:
+        raise ValueError(f"{key}.discharge: inflow discharge must be >= 0 (m^2/s into the domain); "
+                         f"got {q!r}")
+    if "stage" in values:
+        return STAGE, 0.0, h
+    if "discharge" not in values:
+        return DEPTH, 0.0, h
+    if "depth" not in values:
+        return DISCHARGE, q, 0.0
+    if h <= 0.0:
+        raise ValueError(f"{key}: supercritical inflow needs depth > 0; got {h!r}")
+    return SUPERCRITICAL, q, h
+
+
+def boundary_spec(kind: int, q: float, h: float):
+    """The spec (as :func:`parse_boundary` takes it) of the codes ``(kind, q, h)``."""
+    kind = int(kind)
+    if kind in _KIND_NAMES:
+        return _KIND_NAMES[kind]
+    if kind == DISCHARGE:
+        return {"discharge": float(q)}
+    if kind == DEPTH:
+        return {"depth": float(h)}
+    if kind == STAGE:
+        return {"stage": float(h)}
+    return {"discharge": float(q), "depth": float(h)}
+
+
+def parse_boundaries(boundaries, key: str = "boundaries") -> dict[str, tuple[int, float, float]]:
+    """The ``(kind, q, h)`` codes of each side of ``boundaries``: one spec for
+    all four sides, or a mapping from any of ``west``, ``east``, ``south``,
+    ``north`` to a spec (the sides left out are walls). Periodic sides must
+    come in opposite pairs."""
+    one_spec = isinstance(boundaries, str) or (
+        isinstance(boundaries, Mapping) and boundaries and set(boundaries) <= set(_BOUNDARY_VALUE_KEYS))
+    if one_spec or not isinstance(boundaries, Mapping):
+        codes = dict.fromkeys(SIDES, parse_boundary(boundaries, key))
+    else:
+        check_keys(boundaries, SIDES, key)
+        codes = {side: parse_boundary(boundaries.get(side, "wall"), f"{key}.{side}") for side in SIDES}
+    check_periodic_pairs({side: code[0] for side, code in codes.items()}, key)
+    return codes
+
+
+def check_periodic_pairs(kinds: Mapping[str, int], key: str = "boundaries") -> None:
+    """Raise a ValueError naming ``key`` unless the sides whose kind code in
+    ``kinds`` (side -> code) is periodic come in opposite pairs."""
+    for pair in _OPPOSITE_PAIRS:
+        periodic = [kinds[side] == PERIODIC for side in pair]
+        if periodic[0] != periodic[1]:
+            side, other = pair if periodic[0] else pair[::-1]
+            raise ValueError(f"{key}: the {side} side is periodic but the {other} side is not; "
+                             f"periodic must be set on both {pair[0]} and {pair[1]}")
