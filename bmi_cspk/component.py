@@ -19,7 +19,7 @@ import numpy as np
 from landlab import Component, NodeStatus, RasterModelGrid
 
 from bmi_cspk.core.solver import CsphTvd
-from bmi_cspk.core.specs import parse_boundaries, parse_boundary
+from bmi_cspk.core.specs import friction_law, parse_boundaries, parse_boundary
 
 # Landlab's edge names (as in ``set_closed_boundaries_at_grid_edges``) -> the core's sides.
 _EDGE_TO_SIDE = {"right": "east", "top": "north", "left": "west", "bottom": "south"}
@@ -469,8 +469,8 @@ class CsphTvdFlow(Component):
             )
         self._active = ~closed.reshape(-1)
         self._held = np.flatnonzero(held)
-        if chezy is not None and not (np.ndim(mannings_n) == 0 and mannings_n == 0.0):
-            raise ValueError("mannings_n and chezy: give one bed-friction law, not both")
+        friction_law(None if np.ndim(mannings_n) == 0 and mannings_n == 0.0 else mannings_n, chezy,
+                     ("mannings_n", "chezy"))
         self._mannings_n = None if chezy is not None else self._check_mannings_n(mannings_n)
         self.rainfall_intensity = rainfall_intensity
         self._link_faces = self._map_links_to_faces()

@@ -100,6 +100,7 @@ from bmi_cspk.core.specs import (
     as_number,
     boundary_spec,
     check_keys,
+    friction_law,
     parse_boundaries,
 )
 
@@ -313,8 +314,7 @@ def _parse(
             raw["manning_n"], "manning_n", folder, minimum=0.0
         )
     if "chezy" in raw:
-        if "manning_n" in raw:
-            raise ValueError("give one bed-friction law: 'manning_n' or 'chezy', not both")
+        friction_law(raw.get("manning_n"), raw["chezy"])
         options["chezy"] = as_number(raw["chezy"], "chezy", minimum=0.0, strict=True)
     if "courant" in raw:
         options["courant"] = as_number(

@@ -1,6 +1,6 @@
-"""One parser per rule: boundary specs are checked by bmi_cspk.core.specs
-alone, whatever the way in (core, YAML config, Landlab component), and every
-message names the key the user gave."""
+"""One parser per rule: boundary specs and the choice of the friction law are
+checked by bmi_cspk.core.specs alone, whatever the way in (core, YAML config,
+Landlab component), and every message names the key the user gave."""
 
 import re
 
@@ -67,6 +67,18 @@ def test_periodic_sides_come_in_pairs_in_every_way_in():
     with pytest.raises(ValueError, match=re.escape(
             f"boundaries and looped edges (grid.set_looped_boundaries): {message}")):
         boundary_layout(RasterModelGrid((4, 5)).status_at_node.reshape(4, 5), {"right": "periodic"})
+
+
+def test_the_friction_law_is_chosen_by_one_rule_naming_each_way_ins_keys():
+    with pytest.raises(ValueError, match=re.escape(
+            "manning_n and chezy: give one bed-friction law, 'manning_n' or 'chezy', not both")):
+        CsphTvd(np.zeros((3, 4)), 1.0, manning_n=0.03, chezy=40.0)
+    with pytest.raises(ValueError, match=re.escape(
+            "manning_n and chezy: give one bed-friction law, 'manning_n' or 'chezy', not both")):
+        load_config({"grid": GRID, "manning_n": 0.03, "chezy": 40.0})
+    with pytest.raises(ValueError, match=re.escape(
+            "mannings_n and chezy: give one bed-friction law, 'mannings_n' or 'chezy', not both")):
+        CsphTvdFlow(_landlab_grid(), mannings_n=0.03, chezy=40.0)
 
 
 @pytest.mark.parametrize("spec, codes", [

@@ -49,7 +49,7 @@ from .infiltration import Infiltration
 from .limiters import LIMITERS
 from .riemann import RIEMANN_SOLVERS
 from .sampling import point_stencils, sample_points, sample_stage
-from .specs import boundary_spec, check_periodic_pairs, parse_boundaries, parse_boundary
+from .specs import boundary_spec, check_periodic_pairs, friction_law, parse_boundaries, parse_boundary
 from .sph import lattice_weights
 
 __all__ = ["CHECKPOINT_VERSION", "CsphTvd", "landing_step", "read_checkpoint_extra"]
@@ -230,18 +230,15 @@ class CsphTvd:
         self.hu[closed] = 0.0
         self.hv[closed] = 0.0
 
-        if manning_n is not None and chezy is not None:
-            raise ValueError("manning_n and chezy: give one bed-friction law, not both")
+        self._fric_kind = friction_law(manning_n, chezy)
         self.manning_n = _as_field(0.0 if manning_n is None else manning_n, shape, "manning_n")
         if (self.manning_n < 0.0).any():
             raise ValueError("manning_n: must be >= 0")
         self.chezy = None
-        self._fric_kind = FRICTION_NONE if manning_n is None else FRICTION_MANNING
-        if chezy is not None:
+        if self._fric_kind == FRICTION_CHEZY:
             self.chezy = _as_field(chezy, shape, "chezy")
             if (self.chezy <= 0.0).any():
                 raise ValueError("chezy: the Chezy coefficient must be > 0")
-            self._fric_kind = FRICTION_CHEZY
         self.coriolis = 0.0 if coriolis is None else float(coriolis)
         if not math.isfinite(self.coriolis):
             raise ValueError(f"coriolis: must be finite, got {coriolis}")

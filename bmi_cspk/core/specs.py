@@ -2,7 +2,8 @@
 
 The core (:class:`~bmi_cspk.core.solver.CsphTvd`), the YAML config
 (:mod:`bmi_cspk.config`) and the Landlab component (:mod:`bmi_cspk.component`)
-all read boundary specs through these functions, so a spec means the same and is refused with the same message
+all read boundary specs and the choice of a bed-friction law through these
+functions, so a spec means the same and is refused with the same message
 whatever the way in. Messages name the input by ``key`` in the config's
 dotted style (``boundaries.west``, ``boundaries.west.depth``), the key a user
 of the config wrote; the core passes the names of its own arguments.
@@ -26,6 +27,7 @@ from collections.abc import Iterable, Mapping
 from numbers import Real
 
 from .boundaries import BOUNDARY_KINDS, DEPTH, DISCHARGE, PERIODIC, SIDES, STAGE, SUPERCRITICAL
+from .forces import FRICTION_CHEZY, FRICTION_MANNING, FRICTION_NONE
 
 __all__ = [
     "BOUNDARY_VALUE_SETS",
@@ -33,6 +35,7 @@ __all__ = [
     "boundary_spec",
     "check_keys",
     "check_periodic_pairs",
+    "friction_law",
     "parse_boundaries",
     "parse_boundary",
 ]
@@ -157,3 +160,17 @@ def check_periodic_pairs(kinds: Mapping[str, int], key: str = "boundaries") -> N
             side, other = pair if periodic[0] else pair[::-1]
             raise ValueError(f"{key}: the {side} side is periodic but the {other} side is not; "
                              f"periodic must be set on both {pair[0]} and {pair[1]}")
+
+
+def friction_law(manning_n, chezy, keys: tuple[str, str] = ("manning_n", "chezy")) -> int:
+    """The bed-friction law of the coefficients given (None: not given), as
+    the code ``FRICTION_NONE``, ``FRICTION_MANNING`` or ``FRICTION_CHEZY`` of
+    :mod:`~bmi_cspk.core.forces`; a ValueError naming both ``keys`` (the
+    inputs' names, Manning's first) when both are given."""
+    if manning_n is not None and chezy is not None:
+        manning, chezy_key = keys
+        raise ValueError(f"{manning} and {chezy_key}: give one bed-friction law, {manning!r} or "
+                         f"{chezy_key!r}, not both")
+    if chezy is not None:
+        return FRICTION_CHEZY
+    return FRICTION_NONE if manning_n is None else FRICTION_MANNING
