@@ -5,8 +5,11 @@ The core (:class:`~bmi_cspk.core.solver.CsphTvd`), the YAML config
 all read boundary specs and the choice of a bed-friction law through these
 functions, so a spec means the same and is refused with the same message
 whatever the way in. Messages name the input by ``key`` in the config's
-dotted style (``boundaries.west``, ``boundaries.west.depth``), the key a user
-of the config wrote; the core passes the names of its own arguments.
+dotted style (``boundaries.west``, ``boundaries.west.depth``): the key a user
+of the config wrote, and the core's ``boundaries`` argument read the same way
+(the component names its Landlab edges, ``boundaries.left``).
+:func:`check_keys` and :func:`as_number` are the key and number checks of
+these specs and of every config parser (:mod:`bmi_cspk.config` exports them).
 
 >>> parse_boundary({"discharge": 0.5}, "boundaries.west")
 (3, 0.5, 0.0)
