@@ -36,9 +36,10 @@ optional):
     One spec for all four sides, or a mapping with any of the keys ``west``,
     ``east``, ``south``, ``north`` (sides left out are walls). A spec is
     ``wall``, ``open`` (transmissive), ``periodic`` (on both opposite sides),
-    ``{discharge: q}`` (inflow, m2 s-1, positive into the domain),
-    ``{depth: h}``, ``{stage: eta}`` or ``{discharge: q, depth: h}``
-    (supercritical inflow).
+    ``{discharge: q}`` (inflow, m2 s-1 into the domain, >= 0),
+    ``{depth: h}`` (h >= 0), ``{stage: eta}`` or ``{discharge: q, depth: h}``
+    (supercritical inflow, h > 0), each checked by
+    :func:`bmi_cspk.core.specs.parse_boundary`, the core's own rule.
 ``manning_n``
     Manning's n in s m^-1/3 (number >= 0 or raster path). Default: no
     Manning friction.
@@ -70,12 +71,14 @@ missing files raise :class:`FileNotFoundError` naming the path.
 Numbers written as ``1e-3`` are read as numbers (YAML 1.2), not as the
 strings PyYAML's YAML 1.1 rules would make of them.
 
-Callers with keys of their own (the command line's ``rain``, ``output``,
-``reproject``) pass them as ``extra_keys``: a mapping from key to a parser
-``parser(value, key, base_dir) -> parsed`` (the helpers :func:`check_keys`,
-:func:`as_number`, :func:`as_pair` and :func:`as_path` are public so parsers
-reuse the same checks and messages), or just the key names to get the raw
-values. Parsed extras are in :attr:`Config.extra`.
+Callers with keys of their own (the ``rain``, ``output`` and ``reproject``
+of the run driver, :mod:`bmi_cspk.run`) pass them as ``extra_keys``: a
+mapping from key to a parser ``parser(value, key, base_dir) -> parsed`` (the
+helpers :func:`check_keys`, :func:`as_number`, :func:`as_pair` and
+:func:`as_path` are public so parsers reuse the same checks and messages), or
+just the key names to get the raw values. Parsed extras are in
+:attr:`Config.extra`; :func:`cell_field` reads a per-cell input (a number or
+a raster on the model grid) as :func:`build_solver` does.
 """
 
 from __future__ import annotations
@@ -92,6 +95,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import yaml
 
+from bmi_cspk.core.boundaries import SIDES
+from bmi_cspk.core.specs import (
+    as_number,
+    boundary_spec,
+    check_keys,
+    friction_law,
+    parse_boundaries,
+)
+
 if TYPE_CHECKING:
     from bmi_cspk.io import DEM
 
@@ -103,15 +115,11 @@ __all__ = [
     "as_pair",
     "as_path",
     "build_solver",
+    "cell_field",
     "check_keys",
     "load_config",
     "load_domain",
 ]
-
-SIDES = ("west", "east", "south", "north")
-BOUNDARY_KINDS = ("wall", "open", "periodic")
-# The value keys a boundary mapping may combine, and the combinations allowed.
-BOUNDARY_VALUE_SETS = ({"discharge"}, {"depth"}, {"stage"}, {"discharge", "depth"})
 
 TOP_LEVEL_KEYS = (
     "dem",
@@ -202,48 +210,6 @@ _Yaml12Loader.add_implicit_resolver(
     ),
     list("-+0123456789."),
 )
-
-
-def check_keys(mapping: Any, allowed: Iterable[str], key: str) -> Mapping[str, Any]:
-    """Return ``mapping`` if it is a mapping whose keys are all in ``allowed``.
-
-    ``key`` names the mapping in messages (``"config"`` for the top level).
-    """
-    allowed = tuple(allowed)
-    if not isinstance(mapping, Mapping):
-        raise ValueError(
-            f"{key} must be a mapping with keys from {', '.join(allowed)}; "
-            f"got {mapping!r}"
-        )
-    for name in mapping:
-        if name not in allowed:
-            raise ValueError(
-                f"unknown key {_join(key, name)!r}; allowed keys"
-                f"{'' if key == 'config' else ' in ' + key}: {', '.join(allowed)}"
-            )
-    return mapping
-
-
-def as_number(
-    value: Any,
-    key: str,
-    *,
-    minimum: float = -math.inf,
-    maximum: float = math.inf,
-    strict: bool = False,
-) -> float:
-    """Return ``value`` as a finite float within ``[minimum, maximum]``
-    (open interval if ``strict``), or raise ValueError naming ``key``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{key} must be a number; got {value!r}")
-    number = float(value)
-    if not math.isfinite(number):
-        raise ValueError(f"{key} must be finite; got {number!r}")
-    inside = minimum < number < maximum if strict else minimum <= number <= maximum
-    if not inside:
-        bounds = f"({minimum:g}, {maximum:g})" if strict else f"[{minimum:g}, {maximum:g}]"
-        raise ValueError(f"{key} must be in {bounds}; got {number!r}")
-    return number
 
 
 def as_pair(value: Any, key: str, convert: Callable[[Any, str], Any]) -> tuple:
@@ -348,8 +314,7 @@ def _parse(
             raw["manning_n"], "manning_n", folder, minimum=0.0
         )
     if "chezy" in raw:
-        if "manning_n" in raw:
-            raise ValueError("give one bed-friction law: 'manning_n' or 'chezy', not both")
+        friction_law(raw.get("manning_n"), raw["chezy"])
         options["chezy"] = as_number(raw["chezy"], "chezy", minimum=0.0, strict=True)
     if "courant" in raw:
         options["courant"] = as_number(
@@ -422,43 +387,7 @@ def _number_or_path(value: Any, key: str, folder: Path, *, minimum: float) -> fl
 
 
 def _parse_boundaries(raw: Any) -> dict[str, str | dict[str, float]]:
-    if isinstance(raw, Mapping):
-        check_keys(raw, SIDES, "boundaries")
-        return {
-            side: _parse_boundary(raw.get(side, "wall"), f"boundaries.{side}")
-            for side in SIDES
-        }
-    spec = _parse_boundary(raw, "boundaries")
-    return dict.fromkeys(SIDES, spec)
-
-
-def _parse_boundary(raw: Any, key: str) -> str | dict[str, float]:
-    if isinstance(raw, str):
-        if raw not in BOUNDARY_KINDS:
-            raise ValueError(
-                f"{key} must be one of {', '.join(BOUNDARY_KINDS)} or a mapping "
-                f"of discharge/depth/stage; got {raw!r}"
-            )
-        return raw
-    if not isinstance(raw, Mapping):
-        raise ValueError(
-            f"{key} must be one of {', '.join(BOUNDARY_KINDS)} or a mapping "
-            f"of discharge/depth/stage; got {raw!r}"
-        )
-    check_keys(raw, ("discharge", "depth", "stage"), key)
-    if set(raw) not in BOUNDARY_VALUE_SETS:
-        raise ValueError(
-            f"{key} must give discharge, depth, stage, or discharge and depth; "
-            f"got {', '.join(raw) or 'nothing'}"
-        )
-    return {
-        name: as_number(value, f"{key}.{name}", minimum=0.0 if name == "depth" else -math.inf)
-        for name, value in raw.items()
-    }
-
-
-def _join(parent: str, child: str) -> str:
-    return child if parent == "config" else f"{parent}.{child}"
+    return {side: boundary_spec(*codes) for side, codes in parse_boundaries(raw, "boundaries").items()}
 
 
 def load_domain(config: Config, *, reproject: str | None = None) -> DEM:
@@ -474,7 +403,7 @@ def load_domain(config: Config, *, reproject: str | None = None) -> DEM:
     return dem_from_array(np.full(grid.shape, grid.elevation), dx, dy, x0=x0, y0=y0)
 
 
-def _field(value: float | Path, key: str, domain: DEM, *, minimum: float) -> np.ndarray:
+def cell_field(value: float | Path, key: str, domain: DEM, *, minimum: float) -> np.ndarray:
     """A per-cell field: a number everywhere, or a raster read like the DEM
     that must lie on the domain's grid, with data >= ``minimum`` on every open
     cell. Closed cells get 0."""
@@ -525,16 +454,16 @@ def build_solver(config: Config, domain: DEM | None = None):
         domain = load_domain(config)
     kind, value = config.initial.kind, config.initial.value
     if kind == "depth":
-        depth = _field(value, "initial.depth", domain, minimum=0.0)
+        depth = cell_field(value, "initial.depth", domain, minimum=0.0)
     else:
-        stage = _field(value, "initial.stage", domain, minimum=-math.inf)
+        stage = cell_field(value, "initial.stage", domain, minimum=-math.inf)
         depth = np.where(domain.closed, 0.0, np.maximum(stage - domain.elevation, 0.0))
     # Without Chezy, Manning friction is always on (n = 0 where unset, which
     # is exactly no friction) so that later edits of the solver's manning_n
     # (the BMI's Manning input) take effect.
     manning_n = None
     if config.chezy is None:
-        manning_n = _field(
+        manning_n = cell_field(
             0.0 if config.manning_n is None else config.manning_n, "manning_n", domain, minimum=0.0
         )
     return CsphTvd(
