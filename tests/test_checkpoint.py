@@ -2,7 +2,6 @@
 run bit for bit, serially and under MPI."""
 
 import json
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -11,6 +10,7 @@ import netCDF4
 import numpy as np
 import pytest
 import rasterio
+from test_parallel import MPIEXEC, needs_mpi
 
 from bmi_cspk.cli import main
 from bmi_cspk.core.infiltration import Infiltration
@@ -296,18 +296,6 @@ def test_resume_refuses_a_checkpoint_of_another_run(tmp_path, capsys):
 
 
 # -------------------------------------------------------------------- MPI
-def _mpiexec():
-    import importlib.util
-
-    if importlib.util.find_spec("mpi4py") is None:
-        return None
-    beside = Path(sys.executable).with_name("mpiexec")
-    return str(beside) if beside.exists() else shutil.which("mpiexec")
-
-
-MPIEXEC = _mpiexec()
-needs_mpi = pytest.mark.skipif(MPIEXEC is None, reason="needs mpi4py and mpiexec (the 'mpi' extra)")
-
 # Under mpiexec -n 2: save a decomposed run at t = 2.5, load it on the same
 # ranks and continue; the gathered state is written for the serial check.
 _DISTRIBUTED = """
