@@ -355,6 +355,29 @@ def test_a_bad_grid_shape_and_edits_of_the_checked_parameters_are_refused():
         law.parameters["hydraulic_conductivity"] = np.zeros(GRID)
 
 
+def test_a_law_keeps_f_in_the_array_given_and_starts_from_its_values():
+    # Green-Ampt ponded from F(0) = F_0: t = (F - F_0 - a ln((F + a) / (F_0 + a))) / K,
+    # integrated exactly by each step as from F = 0 (round-off only).
+    start = np.full((3, 3), 0.02)
+    s = box(0.5)
+    s.infiltration = Infiltration(GREEN_AMPT, s.shape, cumulative=start)
+    assert s.infiltration.cumulative is start
+    run(s, 1800.0, 60.0)
+    exact = root(lambda f: (f - 0.02 - A * math.log((f + A) / (0.02 + A))) / K - 1800.0, 10.0)
+    assert np.allclose(start, exact, rtol=1e-12, atol=0.0)
+    assert s.mass_balance["infiltration"] == pytest.approx(9 * 1000.0**2 * (exact - 0.02), rel=1e-12)
+    for bad, message in ((np.zeros((3, 3), dtype=np.float32), "writeable C-contiguous float64"),
+                         (np.zeros((3, 4)), "of shape \\(3, 3\\)"),
+                         (np.full((3, 3), -1.0), "the initial F must be finite and >= 0; 9 value")):
+        with pytest.raises(ValueError, match=message):
+            Infiltration(GREEN_AMPT, (3, 3), cumulative=bad)
+    nan_closed = np.zeros((3, 3))
+    nan_closed[0, 0] = np.nan
+    closed = np.zeros((3, 3), bool)
+    closed[0, 0] = True
+    Infiltration(GREEN_AMPT, (3, 3), closed=closed, cumulative=nan_closed)  # NaN where closed is fine
+
+
 def test_the_solver_refuses_a_law_of_another_grid():
     s = box(0.1)
     with pytest.raises(ValueError, match=r"infiltration: expected None or an Infiltration of shape \(3, 3\)"):

@@ -190,6 +190,11 @@ class Infiltration:
         The grid's ``(ny, nx)``.
     closed : array_like of bool, optional
         Cells where a parameter raster may be NaN (the solver's closed cells).
+    cumulative : ndarray, optional
+        The array to keep ``F`` in, in place: a writeable C-contiguous float64
+        ``(ny, nx)`` array (a Landlab node field reshaped, say) whose values are
+        the initial ``F`` [m], finite and >= 0 outside ``closed``. Default: a new
+        array of zeros.
 
     Attach it to a solver, ``s.infiltration = Infiltration(spec, s.shape)``;
     the solver then calls :meth:`apply` after every step and books the volume.
@@ -209,15 +214,30 @@ class Infiltration:
     (0.9, True)
     """
 
-    def __init__(self, spec, shape, *, closed=None):
+    def __init__(self, spec, shape, *, closed=None, cumulative=None):
         self.model, parameters, self.options = parse_infiltration(spec, shape, closed)
         self.shape = tuple(int(n) for n in shape)
+        if cumulative is None:
+            cumulative = np.zeros(self.shape)
+        elif not (isinstance(cumulative, np.ndarray) and cumulative.shape == self.shape
+                  and cumulative.dtype == np.float64 and cumulative.flags.c_contiguous
+                  and cumulative.flags.writeable):
+            raise ValueError(f"cumulative: expected a writeable C-contiguous float64 array of shape {self.shape} "
+                             f"to keep F in, got {cumulative!r:.80}")
+        else:
+            bad = ~(np.isfinite(cumulative) & (cumulative >= 0.0))
+            if closed is not None:
+                bad &= ~np.asarray(closed, dtype=bool)
+            if bad.any():
+                j, i = np.argwhere(bad)[0]
+                raise ValueError(f"cumulative: the initial F must be finite and >= 0; {int(bad.sum())} value(s) "
+                                 f"are not (first at row {j}, column {i}, value {float(cumulative[j, i])!r})")
         self._code = MODELS[self.model]
         self._parameters = parameters
         self._p = tuple(parameters.values())
         if len(self._p) == 1:  # the kernel takes three parameter arrays; a law reads only its own
             self._p = self._p * 3
-        self._cumulative = np.zeros(self.shape)
+        self._cumulative = cumulative
         # Horton's equivalent ponded time; the other laws' state is F alone.
         self._ponded_time = np.zeros(self.shape if self._code == HORTON else (0, 0))
         self._ponded_head = self.options.get("ponded_head", False)
