@@ -437,6 +437,8 @@ class CsphTvd:
         self._row_rate = np.zeros(ny)
         self._bad = np.zeros(ny, dtype=np.int64)
         self._stage = np.zeros(self.shape)
+        self._velocity_scratch = (np.zeros(self.shape), np.zeros(self.shape), np.zeros(self.shape),
+                                  np.zeros(self.shape, dtype=bool))
         cl = np.zeros(padded)
         cl[G:-G, G:-G] = self.closed
         fill_ghosts(cl, self._halo_kinds, 1.0, 1.0)
@@ -481,11 +483,17 @@ class CsphTvd:
             out = (np.empty(self.shape), np.empty(self.shape))
         h = self.depth
         e4 = self.dry_depth**4
-        denom = np.sqrt(h**4 + np.maximum(h**4, e4))
+        # in buffers kept between calls: fresh temporaries of this size are
+        # page-faulted in at every call, which costs more than the arithmetic
+        h4, denom, scaled_h, dry = self._velocity_scratch
+        np.power(h, 4, out=h4)
+        np.sqrt(np.add(h4, np.maximum(h4, e4, out=denom), out=denom), out=denom)
+        np.multiply(math.sqrt(2.0), h, out=scaled_h)
+        np.less_equal(h, 0.0, out=dry)
         with np.errstate(invalid="ignore", divide="ignore"):
             for src, dst in ((self.hu, out[0]), (self.hv, out[1])):
-                np.divide(math.sqrt(2.0) * h * src, denom, out=dst)
-                dst[h <= 0.0] = 0.0
+                np.divide(np.multiply(scaled_h, src, out=dst), denom, out=dst)
+                dst[dry] = 0.0
         return out
 
     # ---------------------------------------------------------------- points
