@@ -18,8 +18,19 @@ import numbers
 import numpy as np
 from landlab import Component, NodeStatus, RasterModelGrid
 
+from bmi_cspk.core.infiltration import PARAMETER_NAMES, Infiltration
 from bmi_cspk.core.solver import CsphTvd
 
+# The node fields that are the core's arrays, by the core's name of each.
+_SHARED_FIELDS = {"surface_water__depth": "depth", "topographic__elevation": "bed"}
+# Optional inputs that are the core's arrays while they exist.
+_FORCE_FIELDS = {"surface_water__x_acceleration": "force_x", "surface_water__y_acceleration": "force_y"}
+_VELOCITY_FIELDS = ("surface_water__x_velocity", "surface_water__y_velocity")
+#: The cumulative infiltration depth [m] (Landlab's name, as ``SoilInfiltrationGreenAmpt``).
+INFILTRATION_FIELD = "soil_water_infiltration__depth"
+# The parameters that scale each infiltration law's loss: zero, and the law takes nothing.
+_LOSS_RATES = {"constant": ("rate",), "horton": ("initial_rate", "final_rate"),
+               "green_ampt": ("hydraulic_conductivity",)}
 # Landlab's edge names (as in ``set_closed_boundaries_at_grid_edges``) -> the core's sides.
 _EDGE_TO_SIDE = {"right": "east", "top": "north", "left": "west", "bottom": "south"}
 _OPPOSITE = {"east": "west", "west": "east", "north": "south", "south": "north"}
@@ -134,6 +145,21 @@ def boundary_layout(status, boundaries=None):
     return closed, held, sides
 
 
+def _shareable(values, name, mapping, *, writeable):
+    """A field the core can work on in place: a contiguous float64 array of one
+    value per element (and writeable, where the component writes it)."""
+    if not (values.ndim == 1 and values.dtype == np.float64 and values.flags.c_contiguous
+            and (values.flags.writeable or not writeable)):
+        raise TypeError(
+            f"{name}: CsphTvdFlow works on this field in place, so it must be a contiguous"
+            f"{' writeable' if writeable else ''} float64 array of one value per {mapping}; got a "
+            f"{'' if values.flags.c_contiguous else 'non-contiguous '}"
+            f"{'' if values.flags.writeable else 'read-only '}{values.dtype} array of shape "
+            f"{values.shape} (assign grid.at_{mapping}[{name!r}] = np.array(values, dtype=float))"
+        )
+    return values
+
+
 def _node_values(value, grid, name, *, nonnegative):
     """A scalar or a node array, validated, as a float array of one value per node."""
     values = np.asarray(value, dtype=float)
@@ -208,16 +234,48 @@ class CsphTvdFlow(Component):
 
     Coupling
     --------
-    Every :meth:`run_one_step` reads ``topographic__elevation``, the Manning
-    coefficient (when given as a field name), ``water__unit_flux_in`` and the
-    accelerations afresh, so other components may edit them between calls. The
-    source of the core is ``rainfall_intensity + water__unit_flux_in`` (they
-    add). Edits of ``surface_water__depth`` or of the velocity fields by other
-    components (infiltration, say) are taken up at the next call, node by node,
-    with the momentum rebuilt from the edited depth and velocity; the volume they
-    add or remove is booked in ``mass_balance["external_edits"]``. Where nobody
-    touched the fields the core's state carries over exactly, so splitting a run
-    into many calls changes nothing.
+    The component works on the grid's fields in place, as ``OverlandFlow``
+    does: ``surface_water__depth`` and ``topographic__elevation`` (and the
+    Manning field when ``mannings_n`` names one, and the acceleration fields
+    while they exist), reshaped to ``grid.shape``, *are* the core's ``depth``,
+    ``bed``, ``manning_n``, ``force_x`` and ``force_y`` arrays, so the fields
+    the component uses must be contiguous float64 arrays (``TypeError``
+    otherwise). Other components may edit them between calls, and the edits
+    take effect at the next call. The source of the core is
+    ``rainfall_intensity + water__unit_flux_in`` (they add), built at every
+    call. An edit of ``surface_water__depth`` or of the velocity fields
+    (infiltration, say) rebuilds the core's momentum at the nodes edited, from
+    the edited depth and velocity; the volume an edit adds or removes is booked
+    in ``mass_balance["external_edits"]``. Where nobody touched the fields the
+    core's state carries over exactly, so splitting a run into many calls
+    changes nothing.
+
+    A field *replaced* between calls (``grid.at_node[name] = values``, or
+    removed and added again) is found at the next call and becomes the core's
+    array from then on; its values count as an edit. A removed input or state
+    field raises ``ValueError`` (a removed acceleration field is zero, a removed
+    output is created again).
+
+    Infiltration
+    ------------
+    With ``infiltration=`` the core takes water into the ground after every
+    sub-step (:mod:`bmi_cspk.core.infiltration`: a constant loss, Horton or
+    Green-Ampt; never more than a cell holds). Held (``FIXED_VALUE``) and
+    ``CLOSED`` nodes lose nothing. The cumulative infiltration depth ``F``
+    [m] is the field ``soil_water_infiltration__depth`` (Landlab's name, as
+    ``SoilInfiltrationGreenAmpt``), worked on in place: its values when the
+    component is created are the initial ``F``, and other components' edits
+    of it count (Green-Ampt's rate depends on ``F``). The volume taken is
+    ``mass_balance["infiltration"]``. Without ``infiltration`` the field is
+    created (zeros) if absent and left alone.
+
+    Gauges and discharge lines
+    --------------------------
+    :meth:`add_gauges` and :meth:`add_discharge_lines` attach
+    :class:`bmi_cspk.gauges.Gauges` and :class:`~bmi_cspk.gauges.DischargeLines`
+    in the grid's node coordinates; they are updated after every sub-step of
+    :meth:`run_one_step`, whose sub-steps land on their record times.
+    :meth:`sample` reads depth, stage and velocity at any point.
 
     Examples
     --------
@@ -304,6 +362,19 @@ class CsphTvdFlow(Component):
     """
 
     _info = {
+        INFILTRATION_FIELD: {
+            "dtype": float,
+            "intent": "inout",
+            "optional": True,
+            "units": "m",
+            "mapping": "node",
+            # Landlab's doc string (SoilInfiltrationGreenAmpt): the law's F.
+            "doc": (
+                "Water column height above the surface previously absorbed "
+                "into the soil. Note that this is NOT the actual depth of "
+                "the wetted front, which also depends on the porosity."
+            ),
+        },
         "surface_water__depth": {
             "dtype": float,
             "intent": "inout",
@@ -405,6 +476,7 @@ class CsphTvdFlow(Component):
         coriolis=None,
         wind=None,
         viscosity=0.0,
+        infiltration=None,
     ):
         """Create the component and its core solver.
 
@@ -415,7 +487,8 @@ class CsphTvdFlow(Component):
             must exist at nodes (zeros are fine: a dry domain is legal).
         mannings_n : float, array of float, or str, optional
             Manning's n [s m^-1/3]: a scalar, one value per node, or the name
-            of a node field read afresh at every call. Zero: no Manning friction.
+            of a node field, which the core then reads in place at every call.
+            Zero: no Manning friction.
         rainfall_intensity : float or array of float, optional
             Rain [m/s], scalar or one value per node, added to
             ``water__unit_flux_in``; see the property of that name.
@@ -441,6 +514,15 @@ class CsphTvdFlow(Component):
             10-m wind ``(wx, wy)`` [m/s], scalars or one value per node.
         viscosity : float, optional
             Turbulent viscosity [m^2/s].
+        infiltration : dict, optional
+            An infiltration law, the spec of
+            :class:`bmi_cspk.core.infiltration.Infiltration`:
+            ``{"model": "constant", "rate": r}``, ``{"model": "horton",
+            "initial_rate": f0, "final_rate": fc, "decay": k}`` or
+            ``{"model": "green_ampt", "hydraulic_conductivity": K,
+            "suction_head": psi, "moisture_deficit": d_theta}`` (SI units),
+            each parameter a number, one value per node, or the name of a node
+            field (read when the component is created). See "Infiltration".
         """
         if not isinstance(grid, RasterModelGrid):
             raise TypeError(
@@ -448,11 +530,7 @@ class CsphTvdFlow(Component):
             )
         super().__init__(grid)
         self.initialize_output_fields()
-        for name in (
-            "surface_water__x_velocity",
-            "surface_water__y_velocity",
-            "surface_water__discharge",
-        ):
+        for name in (*_VELOCITY_FIELDS, "surface_water__discharge", INFILTRATION_FIELD):
             at = self._info[name]["mapping"]
             if name not in grid[at]:
                 grid.add_zeros(name, at=at, units=self._info[name]["units"])
@@ -471,25 +549,30 @@ class CsphTvdFlow(Component):
                 "is CLOSED or FIXED_VALUE (held). A 1-D channel of N cells is "
                 "RasterModelGrid((3, N + 2)), with one row of core nodes"
             )
+        self._closed = closed
         self._active = ~closed.reshape(-1)
         self._held = np.flatnonzero(held)
+        self._no_source = np.flatnonzero(closed | held)
         if chezy is not None and not (np.ndim(mannings_n) == 0 and mannings_n == 0.0):
             raise ValueError("mannings_n and chezy: give one bed-friction law, not both")
         self._mannings_n = None if chezy is not None else self._check_mannings_n(mannings_n)
         self.rainfall_intensity = rainfall_intensity
-        self._link_faces = self._map_links_to_faces()
+        self._infiltration_spec = (
+            None if infiltration is None else self._infiltration_for_core(infiltration, closed, held)
+        )
 
-        depth, u, v = self._fields_state()
-        depth = np.where(self._active, depth, 0.0)
-        hu = np.where(self._active, u * depth, 0.0)
-        hv = np.where(self._active, v * depth, 0.0)
+        depth = self._field("surface_water__depth", writeable=True)
+        u, v = (self._field(name, writeable=True) for name in _VELOCITY_FIELDS)
+        self._check_bed(self._field("topographic__elevation"))
+        # The core starts from copies (it zeroes the closed cells of its own
+        # arrays); ``_bind_fields`` then makes the fields its depth, bed, ...
         self._core = CsphTvd(
-            self._bed_for_core(),
+            self._grid.at_node["topographic__elevation"].reshape(self._shape),
             grid.dx,
             grid.dy,
-            depth=depth.reshape(self._shape),
-            hu=hu.reshape(self._shape),
-            hv=hv.reshape(self._shape),
+            depth=np.where(self._active, depth, 0.0).reshape(self._shape),
+            hu=np.where(self._active, u * depth, 0.0).reshape(self._shape),
+            hv=np.where(self._active, v * depth, 0.0).reshape(self._shape),
             boundaries=sides,
             closed=closed,
             courant=courant,
@@ -502,10 +585,22 @@ class CsphTvdFlow(Component):
             wind=self._reshape_wind(wind),
             viscosity=viscosity,
         )
+        # the core's own zero accelerations, for while their fields are absent
+        self._no_force = (self._core.force_x, self._core.force_y)
+        self._bound = {}
+        self._bind_fields()
+
+        n = grid.number_of_nodes
+        self._depth_left, self._u_left, self._v_left = np.empty(n), np.empty(n), np.empty(n)
+        self._edited, self._differs = np.empty(n, dtype=bool), np.empty(n, dtype=bool)
+        ny, nx = self._shape
+        self._flux_sum = (np.zeros((ny, nx + 1)), np.zeros((ny + 1, nx)))
+        self._flux_step = (np.zeros((ny, nx + 1)), np.zeros((ny + 1, nx)))
+        self._recorders = []
         self._time = 0.0
         self._substeps = 0
-        self._write_fields(np.zeros(self._core.face_flux_x.shape),
-                           np.zeros(self._core.face_flux_y.shape))
+        self._write_state()
+        self._output("surface_water__discharge").fill(0.0)
 
     # -- parameters ---------------------------------------------------------
 
@@ -559,84 +654,147 @@ class CsphTvdFlow(Component):
             raise ValueError("wind must be a pair (wx, wy) of 10-m wind speeds") from None
         return self._reshape_optional(wx, "wind[0]"), self._reshape_optional(wy, "wind[1]")
 
+    def _infiltration_for_core(self, spec, closed, held):
+        """The infiltration spec as the core takes it: node fields and node
+        arrays as ``(ny, nx)`` rasters, checked, and no loss at held nodes."""
+        if not isinstance(spec, dict):
+            raise ValueError(f"infiltration: expected a dict with 'model' and its parameters, got {spec!r}")
+        rasters = dict(spec)
+        for key in PARAMETER_NAMES.get(spec.get("model"), ()):
+            value = spec.get(key)
+            if isinstance(value, str):
+                if value not in self._grid.at_node:
+                    raise ValueError(f"infiltration[{key!r}]: no node field named {value!r} on the grid")
+                value = self._grid.at_node[value]
+            if isinstance(value, np.ndarray) and value.ndim == 1:
+                if value.size != self._grid.number_of_nodes:
+                    raise ValueError(
+                        f"infiltration[{key!r}]: expected a number, a node field name or one value per "
+                        f"node ({self._grid.number_of_nodes},), got an array of shape {value.shape}"
+                    )
+                value = value.reshape(self._shape)
+            if key in spec:
+                rasters[key] = value
+        law = Infiltration(rasters, self._shape, closed=closed)  # checks the spec
+        # a held cell's depth is reset after every step: it must lose nothing
+        parameters = {
+            key: np.where(held, 0.0, value) if key in _LOSS_RATES[law.model] else value
+            for key, value in law.parameters.items()
+        }
+        return {"model": law.model, **law.options, **parameters}
+
     # -- grid <-> core ------------------------------------------------------
 
-    def _map_links_to_faces(self):
-        """Flat indices into the core's x- and y-face arrays of every link."""
-        nx = self._shape[1]
-        tail, head = self._grid.nodes_at_link.T
-        row, col = np.divmod(tail, nx)
-        horizontal = head == tail + 1
-        x_links = np.flatnonzero(horizontal)
-        y_links = np.flatnonzero(~horizontal)
-        x_faces = row[x_links] * (nx + 1) + col[x_links] + 1
-        y_faces = (row[y_links] + 1) * nx + col[y_links]
-        return x_links, x_faces, y_links, y_faces
-
-    def _fields_state(self):
+    def _field(self, name, *, writeable=False):
+        """The node field ``name`` now on the grid, as the core can share it:
+        a contiguous float64 array of one value per node."""
         at = self._grid.at_node
-        return (
-            at["surface_water__depth"],
-            at["surface_water__x_velocity"],
-            at["surface_water__y_velocity"],
-        )
+        if name not in at:
+            raise ValueError(
+                f"{name}: the field was removed from the grid; CsphTvdFlow works on it in place, "
+                f"so put it back (grid.add_field({name!r}, values, at='node'))"
+            )
+        return _shareable(at[name], name, "node", writeable=writeable)
 
-    def _bed_for_core(self):
-        bed = self._grid.at_node["topographic__elevation"]
-        if not np.all(np.isfinite(bed[self._active])):
+    def _output(self, name):
+        """An output field now on the grid (created again if it was removed)."""
+        mapping = self._info[name]["mapping"]
+        fields = self._grid[mapping]
+        if name not in fields:
+            return self._grid.add_zeros(name, at=mapping, units=self._info[name]["units"])
+        return _shareable(fields[name], name, mapping, writeable=True)
+
+    def _check_bed(self, bed):
+        if not np.isfinite(bed).all() and not np.isfinite(bed[self._active]).all():
             raise ValueError(
                 "topographic__elevation must be finite at every node that is not CLOSED"
             )
-        return bed.reshape(self._shape).astype(float)
+
+    def _bind_fields(self):
+        """Make the grid's fields the core's arrays: at creation, and again for
+        every field replaced (``grid.at_node[name] = values``), added or
+        removed since the last call."""
+        at = self._grid.at_node
+        core = self._core
+        shared = {name: (attr, attr == "depth") for name, attr in _SHARED_FIELDS.items()}
+        if isinstance(self._mannings_n, str):
+            shared[self._mannings_n] = ("manning_n", False)
+        for name, (attr, writeable) in shared.items():
+            values = self._field(name, writeable=writeable)
+            if values is not self._bound.get(name):
+                setattr(core, attr, values.reshape(self._shape))
+                self._bound[name] = values
+        for (name, attr), zeros in zip(_FORCE_FIELDS.items(), self._no_force):
+            values = self._field(name) if name in at else None
+            if values is not self._bound.get(name):
+                setattr(core, attr, zeros if values is None else values.reshape(self._shape))
+                self._bound[name] = values
+        if self._infiltration_spec is not None:
+            cumulative = self._field(INFILTRATION_FIELD, writeable=True)
+            ok = np.isfinite(cumulative) & (cumulative >= 0.0)
+            if not ok[self._active].all():
+                raise ValueError(
+                    f"{INFILTRATION_FIELD} must be finite and non-negative at every node that is not CLOSED"
+                )
+            if cumulative is not self._bound.get(INFILTRATION_FIELD):
+                law = Infiltration(self._infiltration_spec, self._shape, closed=self._closed,
+                                   cumulative=cumulative.reshape(self._shape))
+                if law.model == "horton" and core.infiltration is not None:
+                    law.ponded_time[...] = core.infiltration.ponded_time
+                core.infiltration = law
+                self._bound[INFILTRATION_FIELD] = cumulative
 
     def _read_fields(self):
-        """Bring the grid's fields into the core before a call."""
+        """Prepare the core for a call: bind replaced fields, check the inputs,
+        build the source, take other components' edits, note the held cells."""
         if not np.array_equal(self._grid.status_at_node, self._status):
             raise ValueError(
                 "grid.status_at_node changed since this CsphTvdFlow was created; "
                 "create a new component for the new boundaries"
             )
+        self._bind_fields()
         core = self._core
-        core.bed[...] = self._bed_for_core()
-        if self._mannings_n is not None:
-            core.manning_n[...] = self._mannings_n_values().reshape(self._shape)
+        at = self._grid.at_node
+        self._check_bed(core.bed.reshape(-1))
+        if isinstance(self._mannings_n, str):
+            self._mannings_n_values()
+        for name in _FORCE_FIELDS:
+            if name in at:
+                _node_values(at[name], self._grid, name, nonnegative=False)
 
-        source = _node_values(
+        source = core.source.reshape(-1)
+        rain = _node_values(
             self._rainfall_intensity, self._grid, "rainfall_intensity", nonnegative=True
-        ).copy()
-        if "water__unit_flux_in" in self._grid.at_node:
-            source += _node_values(
-                self._grid.at_node["water__unit_flux_in"], self._grid,
-                "water__unit_flux_in", nonnegative=False,
-            )
-        source[~self._active] = 0.0
-        source[self._held] = 0.0
-        core.source[...] = source.reshape(self._shape)
-
-        for name, force in (
-            ("surface_water__x_acceleration", core.force_x),
-            ("surface_water__y_acceleration", core.force_y),
-        ):
-            if name in self._grid.at_node:
-                force[...] = _node_values(
-                    self._grid.at_node[name], self._grid, name, nonnegative=False
-                ).reshape(self._shape)
-            else:
-                force[...] = 0.0
+        )
+        if "water__unit_flux_in" in at:
+            flux = _node_values(at["water__unit_flux_in"], self._grid, "water__unit_flux_in", nonnegative=False)
+            np.add(rain, flux, out=source)
+        else:
+            source[...] = rain
+        source[self._no_source] = 0.0
 
         self._take_edits()
         h, hu, hv = (a.reshape(-1) for a in (core.depth, core.hu, core.hv))
-        self._hold_h = h[self._held].copy()
-        self._hold_hu = hu[self._held].copy()
-        self._hold_hv = hv[self._held].copy()
+        self._hold_h = h[self._held]
+        self._hold_hu = hu[self._held]
+        self._hold_hv = hv[self._held]
 
     def _take_edits(self):
-        """Rebuild the core's state at nodes whose depth or velocity fields were edited."""
-        depth, u, v = self._fields_state()
-        edited = self._active & (
-            (depth != self._last_depth) | (u != self._last_u) | (v != self._last_v)
-        )
-        if not np.any(edited):
+        """Rebuild the core's momentum at nodes whose depth or velocity another
+        component edited since the last call, keeping the field's velocity.
+
+        The depth is the core's own array, so an edit needs no copying and the
+        core books its volume; the copy of the depth the last call left only
+        finds the nodes whose discharges must follow the edit."""
+        depth = self._core.depth.reshape(-1)
+        u, v = (self._field(name, writeable=True) for name in _VELOCITY_FIELDS)
+        edited, differs = self._edited, self._differs
+        np.not_equal(depth, self._depth_left, out=edited)
+        for field, left in ((u, self._u_left), (v, self._v_left)):
+            np.not_equal(field, left, out=differs)
+            edited |= differs
+        edited &= self._active
+        if not edited.any():
             return
         new_h, new_u, new_v = depth[edited], u[edited], v[edited]
         if not np.all(np.isfinite(new_h)) or np.any(new_h < 0.0):
@@ -645,9 +803,7 @@ class CsphTvdFlow(Component):
             raise ValueError(
                 "surface_water__x_velocity and surface_water__y_velocity must be finite"
             )
-        # the core books the volume this adds as an external edit at its next step
-        h, hu, hv = (a.reshape(-1) for a in (self._core.depth, self._core.hu, self._core.hv))
-        h[edited] = new_h
+        hu, hv = self._core.hu.reshape(-1), self._core.hv.reshape(-1)
         hu[edited] = new_u * new_h
         hv[edited] = new_v * new_h
 
@@ -661,24 +817,28 @@ class CsphTvdFlow(Component):
         self._core.book_boundary_exchange(-float(np.sum(gained[gained < 0.0])),
                                           float(np.sum(gained[gained > 0.0])))
 
-    def _write_fields(self, flux_x, flux_y):
-        """Write the core's state and the mean face fluxes back to the grid."""
-        at = self._grid.at_node
-        depth, u, v = self._fields_state()
-        active = self._active
-        depth[active] = self._core.depth.reshape(-1)[active]
-        core_u, core_v = self._core.velocity()
-        u[active] = core_u.reshape(-1)[active]
-        v[active] = core_v.reshape(-1)[active]
-        at["water_surface__elevation"][:] = depth + at["topographic__elevation"]
-        self._last_depth = depth.copy()
-        self._last_u = u.copy()
-        self._last_v = v.copy()
+    def _write_state(self):
+        """Write the velocities and the water surface; note the state left."""
+        core = self._core
+        depth = core.depth.reshape(-1)
+        self._depth_left[...] = depth
+        core.velocity(out=(self._u_left.reshape(self._shape), self._v_left.reshape(self._shape)))
+        for name, left in zip(_VELOCITY_FIELDS, (self._u_left, self._v_left)):
+            np.copyto(self._field(name, writeable=True), left, where=self._active)
+        np.add(depth, core.bed.reshape(-1), out=self._output("water_surface__elevation"))
 
-        x_links, x_faces, y_links, y_faces = self._link_faces
-        q = self._grid.at_link["surface_water__discharge"]
-        q[x_links] = flux_x.reshape(-1)[x_faces]
-        q[y_links] = flux_y.reshape(-1)[y_faces]
+    def _write_discharge(self, duration):
+        """The mean face fluxes of the call, as ``surface_water__discharge``."""
+        q = self._output("surface_water__discharge")
+        sum_x, sum_y = self._flux_sum
+        ny, nx = self._shape
+        # Landlab numbers a raster's links row by row: the row's nx - 1
+        # horizontal links, then the nx vertical links up to the next row.
+        per_row = 2 * nx - 1
+        rows = q[: (ny - 1) * per_row].reshape(ny - 1, per_row)
+        np.divide(sum_x[:-1, 1:-1], duration, out=rows[:, : nx - 1])
+        np.divide(sum_x[-1, 1:-1], duration, out=q[(ny - 1) * per_row:])
+        np.divide(sum_y[1:-1], duration, out=rows[:, nx - 1:])
 
     # -- running --------------------------------------------------------------
 
@@ -689,7 +849,8 @@ class CsphTvdFlow(Component):
         ----------
         dt : float, optional
             Duration [s]; the last sub-step is shortened to land exactly on it.
-            ``None``: a single stable step (CFL, eq. 26) of the core's choosing.
+            ``None``: a single stable step (CFL, eq. 26) of the core's choosing
+            (shortened to the next record time of an attached gauge or line).
         """
         if dt is not None:
             if isinstance(dt, (bool, np.bool_)) or not isinstance(dt, numbers.Real):
@@ -699,16 +860,21 @@ class CsphTvdFlow(Component):
                 raise ValueError(f"dt must be a positive finite number of seconds, got {dt!r}")
         self._read_fields()
         core = self._core
-        flux_x = np.zeros(core.face_flux_x.shape)
-        flux_y = np.zeros(core.face_flux_y.shape)
+        (sum_x, sum_y), (step_x, step_y) = self._flux_sum, self._flux_step
+        sum_x.fill(0.0)
+        sum_y.fill(0.0)
         substeps = 0
         elapsed = 0.0
         target = None if dt is None else core.time + dt
         while True:
-            taken = core.step(until=target)
+            stop = min([target if target is not None else math.inf,
+                        *(r.next_time(core.time) for r in self._recorders)])
+            taken = core.step() if stop == math.inf else core.step(until=stop)
             self._hold()
-            flux_x += core.face_flux_x * taken
-            flux_y += core.face_flux_y * taken
+            sum_x += np.multiply(core.face_flux_x, taken, out=step_x)
+            sum_y += np.multiply(core.face_flux_y, taken, out=step_y)
+            for recorder in self._recorders:
+                recorder.update(core)
             substeps += 1
             elapsed += taken
             if dt is None or core.time == target:
@@ -716,7 +882,75 @@ class CsphTvdFlow(Component):
         duration = elapsed if dt is None else dt
         self._time += duration
         self._substeps = substeps
-        self._write_fields(flux_x / duration, flux_y / duration)
+        self._write_state()
+        self._write_discharge(duration)
+
+    # -- gauges -----------------------------------------------------------------
+
+    def add_gauges(self, points, *, method="cell", interval=None):
+        """Record depth, stage, u and v at points in the grid's coordinates.
+
+        Parameters
+        ----------
+        points : path or iterable of (name, x, y)
+            A CSV with columns ``name, x, y`` or the points themselves, in the
+            coordinates of the grid's nodes (``grid.x_of_node``, ``y_of_node``).
+        method : {"cell", "bilinear"}
+            At the node that holds each point, or bilinear between nodes.
+        interval : float, optional
+            Seconds between records; default after every sub-step. Sub-steps
+            are shortened to land on every record time.
+
+        Returns
+        -------
+        bmi_cspk.gauges.Gauges
+            Recording from now on: the state now, then after every sub-step of
+            :meth:`run_one_step` (or at each multiple of ``interval``);
+            ``gauges["depth"]`` etc. and ``gauges.times``, ``to_csv``,
+            ``to_netcdf``.
+        """
+        from bmi_cspk.gauges import gauges_for_grid
+
+        gauges = gauges_for_grid(self._grid, points, method=method, interval=interval)
+        gauges.update(self._core)
+        self._recorders.append(gauges)
+        return gauges
+
+    def add_discharge_lines(self, lines, *, interval=None):
+        """Record the discharge [m^3/s] through polylines in the grid's coordinates.
+
+        Parameters
+        ----------
+        lines : path or mapping
+            A CSV or GeoJSON file, or ``{name: vertices}`` with vertices an
+            ``(m, 2)`` array of node coordinates (see
+            :class:`bmi_cspk.gauges.DischargeLines`; positive from the line's
+            left to its right).
+        interval : float, optional
+            Seconds between records; default after every sub-step.
+
+        Returns
+        -------
+        bmi_cspk.gauges.DischargeLines
+            Counting every sub-step of :meth:`run_one_step` from now on, so
+            ``lines.volume`` closes with the budget (a step of ``flow.core``
+            taken outside :meth:`run_one_step` makes its next update raise).
+        """
+        from bmi_cspk.gauges import discharge_lines_for_grid
+
+        lines = discharge_lines_for_grid(self._grid, lines, interval=interval)
+        lines.update(self._core)
+        self._recorders.append(lines)
+        return lines
+
+    def sample(self, x, y, *, method="cell"):
+        """Depth, stage, u and v [m, m, m/s, m/s] at the points ``(x, y)`` in the
+        grid's coordinates, as :meth:`bmi_cspk.CsphTvd.sample` (a dict of
+        arrays shaped like ``x``), from the state the last call left."""
+        lower_left = (float(self._grid.x_of_node[0]), float(self._grid.y_of_node[0]))
+        return self._core.sample(x, y, method=method, xy_of_lower_left=lower_left)
+
+    # -- state ------------------------------------------------------------------
 
     @property
     def time(self):
@@ -735,7 +969,9 @@ class CsphTvdFlow(Component):
 
     @property
     def core(self):
-        """The :class:`bmi_cspk.CsphTvd` solver underneath (its state is the grid's)."""
+        """The :class:`bmi_cspk.CsphTvd` solver underneath; its ``depth`` and
+        ``bed`` (and ``manning_n``, ``force_x``, ``force_y`` where fields give
+        them) are the grid's fields, reshaped to ``grid.shape``."""
         return self._core
 
     @property
@@ -745,10 +981,12 @@ class CsphTvdFlow(Component):
         Keys: ``storage`` (volume now in the active cells), ``initial``,
         ``sources`` (net volume added by rain and ``water__unit_flux_in``),
         ``boundary_inflow`` and ``boundary_outflow`` (through the sides and the
-        held cells), ``external_edits`` (net volume added by edits of
+        held cells), ``infiltration`` (the volume the ``infiltration`` law took),
+        ``external_edits`` (net volume added by edits of
         ``surface_water__depth`` between calls, or of ``core.depth``) and
         ``closure_error``, the relative error ``|storage - initial - sources -
-        external_edits - boundary_inflow + boundary_outflow|`` over the largest
-        of those terms: the core's budget (:attr:`CsphTvd.mass_balance`).
+        external_edits - boundary_inflow + boundary_outflow + infiltration|``
+        over the largest of those terms: the core's budget
+        (:attr:`CsphTvd.mass_balance`).
         """
         return self._core.mass_balance

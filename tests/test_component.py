@@ -87,6 +87,7 @@ def test_fields_as_specified():
         "water__unit_flux_in": ("node", "in", True, "m/s"),
         "surface_water__x_acceleration": ("node", "in", True, "m/s**2"),
         "surface_water__y_acceleration": ("node", "in", True, "m/s**2"),
+        "soil_water_infiltration__depth": ("node", "inout", True, "m"),
     }
     got = {
         name: (m["mapping"], m["intent"], m["optional"], m["units"])
@@ -118,6 +119,7 @@ def test_doc_strings_identical_to_landlab_for_shared_names():
         "surface_water__depth",
         "water_surface__elevation",
         "water__unit_flux_in",
+        "soil_water_infiltration__depth",
     } <= shared
     for name in shared:
         assert landlab_docs[name] == {CsphTvdFlow._info[name]["doc"]}, name
