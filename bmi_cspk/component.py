@@ -522,7 +522,8 @@ class CsphTvdFlow(Component):
             ``{"model": "green_ampt", "hydraulic_conductivity": K,
             "suction_head": psi, "moisture_deficit": d_theta}`` (SI units),
             each parameter a number, one value per node, or the name of a node
-            field (read when the component is created). See "Infiltration".
+            field (read again at a call after the field changed). See
+            "Infiltration".
         """
         if not isinstance(grid, RasterModelGrid):
             raise TypeError(
@@ -557,9 +558,10 @@ class CsphTvdFlow(Component):
             raise ValueError("mannings_n and chezy: give one bed-friction law, not both")
         self._mannings_n = None if chezy is not None else self._check_mannings_n(mannings_n)
         self.rainfall_intensity = rainfall_intensity
-        self._infiltration_spec = (
-            None if infiltration is None else self._infiltration_for_core(infiltration, closed, held)
-        )
+        self._held_mask = held
+        self._infiltration_given = infiltration
+        self._infiltration_fields = {}
+        self._infiltration_spec = None if infiltration is None else self._infiltration_for_core()
 
         depth = self._field("surface_water__depth", writeable=True)
         u, v = (self._field(name, writeable=True) for name in _VELOCITY_FIELDS)
@@ -654,18 +656,22 @@ class CsphTvdFlow(Component):
             raise ValueError("wind must be a pair (wx, wy) of 10-m wind speeds") from None
         return self._reshape_optional(wx, "wind[0]"), self._reshape_optional(wy, "wind[1]")
 
-    def _infiltration_for_core(self, spec, closed, held):
+    def _infiltration_for_core(self):
         """The infiltration spec as the core takes it: node fields and node
-        arrays as ``(ny, nx)`` rasters, checked, and no loss at held nodes."""
+        arrays as ``(ny, nx)`` rasters, checked, and no loss at held nodes.
+        Notes the values of the fields it read (``_infiltration_fields``)."""
+        spec = self._infiltration_given
         if not isinstance(spec, dict):
             raise ValueError(f"infiltration: expected a dict with 'model' and its parameters, got {spec!r}")
         rasters = dict(spec)
+        fields = {}
         for key in PARAMETER_NAMES.get(spec.get("model"), ()):
             value = spec.get(key)
             if isinstance(value, str):
                 if value not in self._grid.at_node:
                     raise ValueError(f"infiltration[{key!r}]: no node field named {value!r} on the grid")
-                value = self._grid.at_node[value]
+                name, value = value, self._grid.at_node[value]
+                fields[name] = np.array(value)
             if isinstance(value, np.ndarray) and value.ndim == 1:
                 if value.size != self._grid.number_of_nodes:
                     raise ValueError(
@@ -675,13 +681,19 @@ class CsphTvdFlow(Component):
                 value = value.reshape(self._shape)
             if key in spec:
                 rasters[key] = value
-        law = Infiltration(rasters, self._shape, closed=closed)  # checks the spec
+        law = Infiltration(rasters, self._shape, closed=self._closed)  # checks the spec
         # a held cell's depth is reset after every step: it must lose nothing
         parameters = {
-            key: np.where(held, 0.0, value) if key in _LOSS_RATES[law.model] else value
+            key: np.where(self._held_mask, 0.0, value) if key in _LOSS_RATES[law.model] else value
             for key, value in law.parameters.items()
         }
+        self._infiltration_fields = fields
         return {"model": law.model, **law.options, **parameters}
+
+    def _infiltration_fields_changed(self):
+        at = self._grid.at_node
+        return any(name not in at or not np.array_equal(at[name], seen, equal_nan=True)
+                   for name, seen in self._infiltration_fields.items())
 
     # -- grid <-> core ------------------------------------------------------
 
@@ -730,6 +742,9 @@ class CsphTvdFlow(Component):
                 setattr(core, attr, zeros if values is None else values.reshape(self._shape))
                 self._bound[name] = values
         if self._infiltration_spec is not None:
+            if self._infiltration_fields_changed():
+                self._infiltration_spec = self._infiltration_for_core()
+                self._bound.pop(INFILTRATION_FIELD)  # a new law, on the same F
             cumulative = self._field(INFILTRATION_FIELD, writeable=True)
             ok = np.isfinite(cumulative) & (cumulative >= 0.0)
             if not ok[self._active].all():

@@ -261,6 +261,27 @@ def test_green_ampt_from_node_fields_drains_a_sloping_catchment_and_closes_the_b
     assert F0[east & core].mean() > F0[west & core].mean()
 
 
+def test_an_infiltration_parameter_field_is_read_again_after_it_changed():
+    grid = _grid((5, 6), h=0.05)
+    loss = grid.add_field("loss", np.full(grid.number_of_nodes, 1e-5), at="node")
+    flow = CsphTvdFlow(grid, infiltration={"model": "constant", "rate": "loss"})
+    F = grid.at_node[INFILTRATION_FIELD]
+    core = grid.core_nodes
+    flow.run_one_step(100.0)
+    np.testing.assert_allclose(F[core], 1e-3, rtol=1e-12)
+    loss[:] = 2e-5  # edited in place
+    flow.run_one_step(100.0)
+    np.testing.assert_allclose(F[core], 3e-3, rtol=1e-12)
+    grid.at_node["loss"] = np.zeros(grid.number_of_nodes)  # replaced
+    flow.run_one_step(100.0)
+    np.testing.assert_allclose(F[core], 3e-3, rtol=1e-12)
+    assert np.shares_memory(F, flow.core.infiltration.cumulative)
+    assert flow.mass_balance["closure_error"] <= 1e-12
+    grid.delete_field("node", "loss")
+    with pytest.raises(ValueError, match=r"infiltration\['rate'\]: no node field named 'loss'"):
+        flow.run_one_step(1.0)
+
+
 def test_a_replaced_infiltration_field_carries_on_as_the_law_state():
     grid = _grid((5, 6), h=0.05)
     spec = {"model": "horton", "initial_rate": 2e-5, "final_rate": 5e-6, "decay": 0.01}
