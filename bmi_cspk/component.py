@@ -334,6 +334,22 @@ class CsphTvdFlow(Component):
     >>> bool(inflow_to_outlet > 0.0)
     True
 
+    Gauges in the grid's coordinates record after every sub-step; on a lake
+    at rest they read its depth and its flat surface.
+
+    >>> grid = RasterModelGrid((4, 5), xy_spacing=2.0, xy_of_lower_left=(100.0, 50.0))
+    >>> z = grid.add_field("topographic__elevation", 0.1 * grid.x_of_node - 10.0, at="node")
+    >>> h = grid.add_field("surface_water__depth", 1.0 - z, at="node")
+    >>> flow = CsphTvdFlow(grid)
+    >>> gauges = flow.add_gauges([("middle", 104.3, 52.9)])
+    >>> flow.run_one_step(5.0)
+    >>> float(gauges.times[0]), float(gauges.times[-1]), len(gauges.times) == 1 + flow.substeps
+    (0.0, 5.0, True)
+    >>> bool(gauges["depth"][-1, 0] == h[grid.nodes[1, 2]])
+    True
+    >>> bool(np.allclose(gauges["stage"], 1.0, rtol=0.0, atol=1e-12))
+    True
+
     References
     ----------
     **Required Software Citation(s) Specific to this Component**
