@@ -83,7 +83,6 @@ COMPILE_CACHED_BAR = 2.0
 # each one is reported in. ``face_fluxes`` is split by its ``axis`` argument.
 STAGE_KERNELS = {
     "load_tile": "load (state -> tiles, dt)",
-    "tile_velocity": "load (state -> tiles, dt)",
     "lagrangian_predictor": "predictor",
     "lagrangian_corrector": "corrector",
     "midpoint_state": "midpoint",
@@ -97,7 +96,8 @@ STAGE_KERNELS = {
 # estimate their traffic (the halo kernels and ``boundary_exchange`` touch edges).
 SWEEP_KERNELS = frozenset(STAGE_KERNELS) - {"boundary_exchange"}
 # Halo kernels, imported into ``bmi_cspk.core.solver`` by name.
-HALO_KERNELS = ("fill_ghosts", "fill_bed_ghosts", "apply_inflow_ghosts", "hold_inflow_ghosts")
+HALO_KERNELS = ("fill_ghosts", "fill_bed_ghosts", "apply_imposed_ghosts", "halo_velocity",
+                "hold_inflow_ghosts", "close_outfall_inflow")
 HALO_GROUP = "halo fills"
 GLUE_GROUP = "Python glue"
 

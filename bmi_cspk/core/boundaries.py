@@ -7,15 +7,46 @@ exchange on the sides a domain decomposition shares with another tile.
 
 Sides are numbered ``WEST, EAST, SOUTH, NORTH = 0, 1, 2, 3`` and each has a
 kind code (``BOUNDARY_KINDS``). ``fill_ghosts`` applies the geometric part
-(mirror, copy, wrap) to one field; ``apply_inflow_ghosts`` overwrites depth and
-momentum on the characteristic boundaries (discharge, depth, stage,
-supercritical inflow); ``hold_inflow_ghosts`` keeps those imposed ghost states
-fixed through the stages of a step.
+(mirror, copy, wrap) to one field; ``apply_imposed_ghosts`` overwrites depth
+and momentum on the open sides and on the characteristic ones (discharge,
+depth, stage, supercritical inflow) from the state of the boundary cells;
+``hold_inflow_ghosts`` keeps the characteristic ones fixed through the
+stages of a step, while the open ones follow each stage's state.
+
+Open sides are free outfalls. Water leaves through them at the rate the
+interior sets and never enters, and a lake at rest against one stays at rest
+whatever the bed does there. Their ghosts (``apply_imposed_ghosts``):
+
+* the bed goes on with the slope between the edge cell and the cell inside it
+  (``fill_bed_ghosts``), flat where either is closed;
+* the free surface goes on falling as it falls from the inner cell to the edge
+  cell and never rises: the ghost surface is at most the edge cell's, its
+  depth whatever that surface leaves above the ghost bed. Uniform flow down a
+  slope then sees ghosts of its own depth (no drawdown or backwater at the
+  outlet), a lake at rest sees its own level over any bed, and a film running
+  down a steep slope sees the waterfall it runs into. A dry or closed inner
+  cell is a bank: the surface is held level there, and a dry edge has dry
+  ghosts. (Copying the depth over the extrapolated bed, as before, put the
+  ghost surface above a lake whose bed rises toward the side, and through a
+  closed cell the bed ghosts could stand metres high: water flowed in
+  without limit.)
+* the normal velocity is the edge cell's where it points out and the inner
+  cell is a real neighbour of the edge (a flow through the edge), else zero;
+  the tangential one is copied. An edge cell in a pocket (its inner cell
+  closed or a bank) has no pressure to stop its outflow, and with the
+  outflow carried on by its ghosts a lake drained through such pockets in an
+  unstable mode; with still ghosts it only leaves as the surface drives it;
+* ``close_outfall_inflow`` zeroes the flux through any open face that would
+  still carry water inward (a reconstructed state can), so an open side takes
+  in nothing, exactly.
 """
 
 import math
 
 from numba import njit
+
+from .forces import velocity
+from .sph import REAL, classify_neighbour
 
 G = 2  # halo depth: MUSCL needs the slope of the first ghost cell
 WEST, EAST, SOUTH, NORTH = 0, 1, 2, 3
@@ -28,6 +59,12 @@ BOUNDARY_KINDS = {"wall": WALL, "open": OPEN, "periodic": PERIODIC}
 @njit(cache=True)
 def _is_characteristic(kind):
     return kind >= DISCHARGE
+
+
+@njit(cache=True)
+def _is_imposed(kind):
+    """Sides whose ghosts are set from the boundary cells' state."""
+    return kind == OPEN or kind >= DISCHARGE
 
 
 @njit(cache=True)
@@ -87,32 +124,50 @@ def fill_ghosts(a, kinds, parity_x, parity_y):
 
 
 @njit(cache=True)
-def fill_bed_ghosts(b, kinds):
+def _bed_step(b, closed, h, kind, j_edge, i_edge, j_inner, i_inner, physical):
+    """The bed's fall from the inner cell to the edge cell, which the ghosts
+    continue; none where either is closed (a closed cell's bed, a building or
+    NODATA, says nothing about the terrain beyond the edge), nor beyond a dry
+    edge cell of an open side (``physical``: a cell of the tile, whose depth
+    is current): a bank there stays a bank, and its ghosts cannot become a
+    hole below the water beside it."""
+    shut = closed[j_edge, i_edge] != 0 or closed[j_inner, i_inner] != 0
+    bank = kind == OPEN and physical and h[j_edge, i_edge] <= 0.0
+    return 0.0 if (shut or bank) else b[j_edge, i_edge] - b[j_inner, i_inner]
+
+
+@njit(cache=True)
+def fill_bed_ghosts(b, closed, h, kinds):
     """Bed halo: walls mirror, periodic wraps, open and characteristic sides
     extrapolate the boundary slope linearly (copying the bed there would put
-    sloping inflow/outflow cells several per cent off a steady state)."""
+    sloping inflow/outflow cells several per cent off a steady state), but
+    copy the edge's bed next to a closed cell and beyond a dry edge cell of an
+    open side (``_bed_step``). ``closed`` is the padded mask with its halo
+    filled, ``h`` the depth tile with its physical cells loaded."""
     fill_ghosts(b, kinds, 1.0, 1.0)
     nyp, nxp = b.shape
     i0, i1 = G, nxp - G - 1
     j0, j1 = G, nyp - G - 1
     if i1 > i0:
         for j in range(nyp):
+            physical = j0 <= j <= j1
             if kinds[WEST] != WALL and kinds[WEST] != PERIODIC:
-                s = b[j, i0] - b[j, i0 + 1]
+                s = _bed_step(b, closed, h, kinds[WEST], j, i0, j, i0 + 1, physical)
                 for k in range(G):
                     b[j, i0 - 1 - k] = b[j, i0] + (k + 1) * s
             if kinds[EAST] != WALL and kinds[EAST] != PERIODIC:
-                s = b[j, i1] - b[j, i1 - 1]
+                s = _bed_step(b, closed, h, kinds[EAST], j, i1, j, i1 - 1, physical)
                 for k in range(G):
                     b[j, i1 + 1 + k] = b[j, i1] + (k + 1) * s
     if j1 > j0:
         for i in range(nxp):
+            physical = i0 <= i <= i1
             if kinds[SOUTH] != WALL and kinds[SOUTH] != PERIODIC:
-                s = b[j0, i] - b[j0 + 1, i]
+                s = _bed_step(b, closed, h, kinds[SOUTH], j0, i, j0 + 1, i, physical)
                 for k in range(G):
                     b[j0 - 1 - k, i] = b[j0, i] + (k + 1) * s
             if kinds[NORTH] != WALL and kinds[NORTH] != PERIODIC:
-                s = b[j1, i] - b[j1 - 1, i]
+                s = _bed_step(b, closed, h, kinds[NORTH], j1, i, j1 - 1, i, physical)
                 for k in range(G):
                     b[j1 + 1 + k, i] = b[j1, i] + (k + 1) * s
 
@@ -167,30 +222,86 @@ def _characteristic_state(kind, q_bc, h_bc, h_i, un_i, ut_i, b_i, b_ghost, g):
 
 
 @njit(cache=True)
-def apply_inflow_ghosts(h, hu, hv, b, kinds, q_bc, h_bc, g, h_dry):
-    """Overwrite the halo of depth and momentum on characteristic sides.
+def _outfall_inner(h, hu, hv, b, closed, kinds, jj, ii, jk, ik, a0, a1):
+    """What the cells inside an open side's edge cell ``(jj, ii)`` say about
+    the flow beyond it: ``(drop, through)``. ``(jk, ik)`` is the inner cell,
+    ``(a0, a1)`` the step along the side.
 
+    ``drop`` is how far the free surface falls from the inner cell to the edge
+    cell, never less than zero: the ghosts continue that fall outward.
+    ``through`` says whether the inner cell is a real neighbour of the edge
+    cell (``sph.classify_neighbour``): the water leaving the edge is then a
+    flow through it, which the ghosts may carry on. Both need the edge cell to
+    sit in open water: its neighbours along the side and the three cells
+    inside it wet and not closed. Next to a bank or a closed cell the edge
+    cell lacks some of the pressure that holds an outflow in check, and
+    ghosts that carried its outflow on (or lowered the surface further) let
+    a lake at rest drain through it in a mode growing 10 % a step; there the
+    ghosts hold the edge's level and stand still. (The halo of ``h`` must be
+    complete: a decomposed run exchanges it first, so that a tile decides as
+    a serial run does at its cuts.)
+    """
+    nyp, nxp = closed.shape
+    wet = h[jj, ii] > 0.0 and h[jk, ik] > 0.0 and closed[jj, ii] == 0
+    for d in (-1, 0, 1):
+        for j, i in ((jk + d * a0, ik + d * a1), (jj + d * a0, ii + d * a1)):
+            # (the outermost corner ghosts have one neighbour along the side)
+            inside = 0 <= j < nyp and 0 <= i < nxp
+            wet = wet and not (inside and (closed[j, i] != 0 or h[j, i] <= 0.0))
+    # a cell in a corner between two open sides that drains through both has
+    # no flow through either (a channel one cell wide has no sides along it)
+    across = hv[jj, ii] if a0 == 1 else hu[jj, ii]
+    n_along = nyp - 2 * G if a0 == 1 else nxp - 2 * G
+    at = jj if a0 == 1 else ii
+    low = OPEN == (kinds[SOUTH] if a0 == 1 else kinds[WEST])
+    high = OPEN == (kinds[NORTH] if a0 == 1 else kinds[EAST])
+    corner = (at == G and low and across < 0.0) or (at == (nyp if a0 == 1 else nxp) - G - 1 and high
+                                                     and across > 0.0)
+    wet = wet and not (n_along > 1 and corner)
+    eta_i = h[jj, ii] + b[jj, ii]
+    eta_k = h[jk, ik] + b[jk, ik]
+    real = classify_neighbour(eta_i, b[jj, ii], eta_k, b[jk, ik], closed[jk, ik]) == REAL
+    return (max(eta_k - eta_i, 0.0) if wet else 0.0), wet and real
+
+
+@njit(cache=True)
+def apply_imposed_ghosts(h, hu, hv, b, closed, kinds, q_bc, h_bc, g, h_dry, open_only, momentum):
+    """Overwrite the halo of depth and momentum on open and characteristic
+    sides from the boundary cells' state.
+
+    At the start of a step all of them; after a stage (``open_only``) the
+    open sides, which follow the stage's state, while the characteristic ones
+    hold theirs (``hold_inflow_ghosts``). Without ``momentum`` only the depth
+    ``h`` is set (``hu, hv`` are then neither read nor written: the
+    predicted depth has no discharges beside it).
+
+    Open sides get the free-outfall ghosts of the module docstring.
     ``{"discharge": q}`` imposes the unit discharge and takes the depth from
     the outgoing Riemann invariant; ``{"depth": h}`` and ``{"stage": eta}``
     impose the level and take the normal velocity from the invariant, until the
     outflow turns supercritical; ``{"discharge": q, "depth": h}`` imposes both
     (supercritical inflow). Tangential velocity is zero on inflow sides and
-    copied on level sides.
+    copied on level and open sides. ``closed`` is the padded mask as bytes.
     """
     nyp, nxp = h.shape
     for side in range(4):
-        if side == SOUTH and (_is_characteristic(kinds[WEST]) or _is_characteristic(kinds[EAST])):
+        if side == SOUTH and (_is_imposed(kinds[WEST]) or _is_imposed(kinds[EAST])):
             # the corners mirror/copy the x halo, which has just changed
             _fill_y(h, kinds[SOUTH], kinds[NORTH], 1.0)
-            _fill_y(hu, kinds[SOUTH], kinds[NORTH], 1.0)
-            _fill_y(hv, kinds[SOUTH], kinds[NORTH], -1.0)
+            if momentum:
+                _fill_y(hu, kinds[SOUTH], kinds[NORTH], 1.0)
+                _fill_y(hv, kinds[SOUTH], kinds[NORTH], -1.0)
         kind = kinds[side]
-        if not _is_characteristic(kind):
+        if not (kind == OPEN or (_is_characteristic(kind) and not open_only)):
             continue
         x_side = side < 2
         sign = 1.0 if (side == WEST or side == SOUTH) else -1.0
-        n_along = nyp if x_side else nxp
-        for t in range(G, n_along - G):
+        n_across = nxp - 2 * G if x_side else nyp - 2 * G
+        # An open y side takes its corners by its own rule from the x halo
+        # beside them, as ``fill_ghosts`` does: a lake at rest then stays at
+        # rest in a corner too. The other y sides copy, mirror or wrap them.
+        t0, t1 = (0, nxp) if (kind == OPEN and not x_side) else (G, (nyp if x_side else nxp) - G)
+        for t in range(t0, t1):
             if side == WEST:
                 jj, ii = t, G
             elif side == EAST:
@@ -200,7 +311,7 @@ def apply_inflow_ghosts(h, hu, hv, b, kinds, q_bc, h_bc, g, h_dry):
             else:
                 jj, ii = nyp - G - 1, t
             h_i = h[jj, ii]
-            if h_i > h_dry:
+            if momentum and h_i > h_dry:
                 u_i = hu[jj, ii] / h_i
                 v_i = hv[jj, ii] / h_i
             else:
@@ -208,6 +319,21 @@ def apply_inflow_ghosts(h, hu, hv, b, kinds, q_bc, h_bc, g, h_dry):
                 v_i = 0.0
             un_i = sign * (u_i if x_side else v_i)
             ut_i = v_i if x_side else u_i
+            drop = 0.0
+            # the outflow the ghosts carry on: the normal discharge of the edge
+            # or of the inner cell, whichever is the smaller outflow
+            m_out = 0.0
+            if kind == OPEN and n_across > 1:
+                step = 1 if sign > 0.0 else -1
+                jk, ik = (jj, ii + step) if x_side else (jj + step, ii)
+                a0, a1 = (1, 0) if x_side else (0, 1)
+                drop, through = _outfall_inner(h, hu, hv, b, closed, kinds, jj, ii, jk, ik, a0, a1)
+                h_k = h[jk, ik]
+                m_k = (hu[jk, ik] if x_side else hv[jk, ik]) if (momentum and h_k > h_dry) else 0.0
+                un_k = sign * m_k / h_k if h_k > h_dry else 0.0
+                m_i = hu[jj, ii] if x_side else hv[jj, ii]
+                if through and un_i < 0.0 and un_k < 0.0:
+                    m_out = m_i if un_i >= un_k else h_i * m_k / h_k
             for k in range(G):
                 if side == WEST:
                     jg, ig = jj, ii - 1 - k
@@ -217,6 +343,21 @@ def apply_inflow_ghosts(h, hu, hv, b, kinds, q_bc, h_bc, g, h_dry):
                     jg, ig = jj - 1 - k, ii
                 else:
                     jg, ig = jj + 1 + k, ii
+                if kind == OPEN:
+                    # the surface goes on falling as it falls inside, never
+                    # rising; the water only ever leaves
+                    hg = max((h_i + b[jj, ii]) - (k + 1) * drop - b[jg, ig], 0.0)
+                    hg = hg if (h_i > 0.0 and closed[jj, ii] == 0) else 0.0
+                    # velocities as ``(hg / h) hu``: a copied depth copies the
+                    # discharges bit for bit
+                    scale = hg / h_i if h_i > h_dry else 0.0
+                    mn = scale * m_out
+                    mt = scale * (hv[jj, ii] if x_side else hu[jj, ii])
+                    h[jg, ig] = hg
+                    if momentum:
+                        hu[jg, ig] = mn if x_side else mt
+                        hv[jg, ig] = mt if x_side else mn
+                    continue
                 hg, ung, utg = _characteristic_state(
                     kind, q_bc[side], h_bc[side], h_i, un_i, ut_i, b[jj, ii], b[jg, ig], g
                 )
@@ -227,13 +368,29 @@ def apply_inflow_ghosts(h, hu, hv, b, kinds, q_bc, h_bc, g, h_dry):
                 else:
                     hv[jg, ig] = hg * sign * ung
                     hu[jg, ig] = hg * utg
-        if not x_side:
+        if not x_side and kind != OPEN:
             # the corners of this halo row follow the x rule applied to it (a
             # periodic x side wraps the imposed state, as a tile cut would)
             r0 = 0 if side == SOUTH else nyp - G
             _fill_x(h, kinds[WEST], kinds[EAST], 1.0, r0, r0 + G)
-            _fill_x(hu, kinds[WEST], kinds[EAST], -1.0, r0, r0 + G)
-            _fill_x(hv, kinds[WEST], kinds[EAST], 1.0, r0, r0 + G)
+            if momentum:
+                _fill_x(hu, kinds[WEST], kinds[EAST], -1.0, r0, r0 + G)
+                _fill_x(hv, kinds[WEST], kinds[EAST], 1.0, r0, r0 + G)
+
+
+@njit(cache=True)
+def halo_velocity(h, hu, hv, h_dry, u, v):
+    """The velocity of every halo cell from its depth and discharges, after
+    ``apply_imposed_ghosts`` (mirrored, copied or wrapped ghosts get the same
+    values that filling ``u, v`` themselves gives)."""
+    nyp, nxp = h.shape
+    for jj in range(nyp):
+        inner = G <= jj < nyp - G
+        for ii in range(nxp):
+            if inner and G <= ii < nxp - G:
+                continue
+            u[jj, ii] = velocity(h[jj, ii], hu[jj, ii], h_dry)
+            v[jj, ii] = velocity(h[jj, ii], hv[jj, ii], h_dry)
 
 
 @njit(cache=True)
@@ -254,3 +411,22 @@ def hold_inflow_ghosts(dst, src, kinds):
             for k in range(G):
                 for i in range(nxp):
                     dst[r0 + k, i] = src[r0 + k, i]
+
+
+@njit(cache=True)
+def close_outfall_inflow(fx, fy, kinds):
+    """An open side takes no water in: a face of it whose mass flux points
+    into the domain carries nothing this step (mass, normal and tangential
+    momentum). ``fx, fy`` are the face fluxes of ``fluxes.face_fluxes``."""
+    ny, nfx = fx.shape[1], fx.shape[2]
+    nfy, nx = fy.shape[1], fy.shape[2]
+    for j in range(ny):
+        if kinds[WEST] == OPEN and fx[0, j, 0] > 0.0:
+            fx[0, j, 0] = fx[1, j, 0] = fx[2, j, 0] = 0.0
+        if kinds[EAST] == OPEN and fx[0, j, nfx - 1] < 0.0:
+            fx[0, j, nfx - 1] = fx[1, j, nfx - 1] = fx[2, j, nfx - 1] = 0.0
+    for i in range(nx):
+        if kinds[SOUTH] == OPEN and fy[0, 0, i] > 0.0:
+            fy[0, 0, i] = fy[1, 0, i] = fy[2, 0, i] = 0.0
+        if kinds[NORTH] == OPEN and fy[0, nfy - 1, i] < 0.0:
+            fy[0, nfy - 1, i] = fy[1, nfy - 1, i] = fy[2, nfy - 1, i] = 0.0

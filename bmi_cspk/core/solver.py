@@ -32,14 +32,17 @@ from .boundaries import (
     BOUNDARY_KINDS,
     DEPTH,
     DISCHARGE,
+    OPEN,
     PERIODIC,
     SIDES,
     STAGE,
     SUPERCRITICAL,
     G,
-    apply_inflow_ghosts,
+    apply_imposed_ghosts,
+    close_outfall_inflow,
     fill_bed_ghosts,
     fill_ghosts,
+    halo_velocity,
     hold_inflow_ghosts,
 )
 from .fluxes import flux_scratch
@@ -471,7 +474,7 @@ class CsphTvd:
                          self._u0, self._v0, self._bad, self._row_rate)
         if self._any_tile(self._bad.any()):
             self._report_bad_state()
-        fill_bed_ghosts(self._bp, self._halo_kinds)
+        fill_bed_ghosts(self._bp, self._closed_u8, self._h0, self._halo_kinds)
         self._fill_halo(self._h0, 1.0, 1.0)
         self._fill_halo(self._hu0, -1.0, 1.0)
         self._fill_halo(self._hv0, 1.0, -1.0)
@@ -480,12 +483,16 @@ class CsphTvd:
         # follows its numerator) ...
         self._fill_halo(self._u0, -1.0, 1.0)
         self._fill_halo(self._v0, 1.0, -1.0)
-        if self._characteristic_sides():
-            apply_inflow_ghosts(self._h0, self._hu0, self._hv0, self._bp, self._halo_kinds,
-                                self._bc_q, self._bc_h, self.gravity, self.dry_depth)
-            # ... except where inflow ghosts are imposed: recomputed there
-            stages.tile_velocity(self._h0, self._hu0, self._hv0, self.dry_depth, self._u0,
-                                 self._v0)
+        if self._imposed_sides():
+            if self._open_sides():
+                # the outfall ghosts read the cells along the edge, on a
+                # decomposed run's tile cuts too
+                self._exchange(self._h0, self._hu0, self._hv0)
+            apply_imposed_ghosts(self._h0, self._hu0, self._hv0, self._bp, self._closed_u8,
+                                 self._halo_kinds, self._bc_q, self._bc_h, self.gravity,
+                                 self.dry_depth, False, True)
+            # ... except where ghost states are imposed: recomputed there
+            halo_velocity(self._h0, self._hu0, self._hv0, self.dry_depth, self._u0, self._v0)
         self._exchange(self._bp, self._h0, self._hu0, self._hv0, self._u0, self._v0)
 
     def _shape_guard(self):
@@ -586,6 +593,7 @@ class CsphTvd:
         self._fill_halo(self._dxp, -1.0, 1.0)
         self._fill_halo(self._dyp, 1.0, -1.0)
         self._exchange(self._hp, self._dxp, self._dyp)
+        self._follow_outfalls(self._hp, self._hu0, self._hv0, False)
 
         stages.lagrangian_corrector(tau, *common, self._mx, self._my, self._inv_hs, g, hd, dx, dy,
                                     self._hp, self._dxp, self._dyp, self._h1, self._hu1,
@@ -598,6 +606,7 @@ class CsphTvd:
         self._fill_halo(self._dx1, -1.0, 1.0)
         self._fill_halo(self._dy1, 1.0, -1.0)
         self._exchange(self._h1, self._hu1, self._hv1, self._dx1, self._dy1)
+        self._follow_outfalls(self._h1, self._hu1, self._hv1, True)
 
         stages.midpoint_state(self._h0, self._hu0, self._hv0, self._h1, self._hu1, self._hv1,
                               self._bp, hd, self._eta_m, self._u_m, self._v_m)
@@ -606,6 +615,8 @@ class CsphTvd:
         for axis, disp, h, flux in ((0, self._dx1, dx, self._fx), (1, self._dy1, dy, self._fy)):
             stages.face_fluxes(axis, self._eta_m, self._u_m, self._v_m, self._bp, self._closed_p,
                                disp, h, self._limiter_code, self._riemann_code, g, flux, scratch)
+        if self._open_sides():
+            close_outfall_inflow(self._fx, self._fy, self._halo_kinds)
 
         stages.positivity_factors(tau, dx, dy, self._h1, self._closed_u8, self._fx, self._fy,
                                   self._theta)
@@ -621,15 +632,32 @@ class CsphTvd:
         self.last_dt = tau
         self.n_steps += 1
 
+    # Checked per call (a BMI caller may change a side between steps): a run
+    # without open, inflow or level sides never compiles their kernels.
     def _characteristic_sides(self):
-        # Checked per call (a BMI caller may change a side between steps): a
-        # run without inflow or level sides never compiles their kernels.
         return bool((self._halo_kinds >= DISCHARGE).any())
+
+    def _open_sides(self):
+        return bool((self._halo_kinds == OPEN).any())
+
+    def _imposed_sides(self):
+        return self._characteristic_sides() or self._open_sides()
 
     def _fill_stage_halo(self, a, held, parity_x, parity_y):
         self._fill_halo(a, parity_x, parity_y)
         if self._characteristic_sides():
             hold_inflow_ghosts(a, held, self._halo_kinds)
+
+    def _follow_outfalls(self, h, hu, hv, momentum):
+        """The open sides' ghosts of a stage's state, whose halo is complete
+        (``h`` alone when ``momentum`` is false: ``hu, hv`` are then not
+        touched), and a decomposed run's halo exchanged again: the corners a
+        tile cut shares are those its neighbour computed."""
+        if self._open_sides():
+            apply_imposed_ghosts(h, hu, hv, self._bp, self._closed_u8, self._halo_kinds,
+                                 self._bc_q, self._bc_h, self.gravity, self.dry_depth, True,
+                                 momentum)
+            self._exchange(*((h, hu, hv) if momentum else (h,)))
 
     def _fill_theta_halo(self):
         # Only a periodic side has a real donor in its halo; elsewhere the halo

@@ -103,17 +103,6 @@ def _row_signal_rate(j, h0, u0, v0, closed, ax, ay, g, h_dry):
     return r
 
 
-@njit(**KERNEL)
-def tile_velocity(h0, hu0, hv0, h_dry, u0, v0):
-    """``U^n`` over the whole padded tile, recomputed after inflow ghost
-    states were imposed (``load_tile`` gives the physical cells)."""
-    nyp, nxp = h0.shape
-    for jj in prange(0, nyp):
-        for ii in range(nxp):
-            u0[jj, ii] = velocity(h0[jj, ii], hu0[jj, ii], h_dry)
-            v0[jj, ii] = velocity(h0[jj, ii], hv0[jj, ii], h_dry)
-
-
 # The sub-step kernels read the closed mask as ``uint8`` and combine
 # conditions with ``&``/``|``, never ``and``/``or``: numba's alias analysis
 # counts a boolean loaded from an array, or copied by ``and``/``or``, as a
@@ -181,7 +170,7 @@ def lagrangian_predictor(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
     (source, forces, friction, wind) are not finite, checked here where they
     are read anyway; only work tiles are written, so the caller can raise with
     the state untouched. ``closed`` is the mask as ``uint8``; ``u0, v0`` is
-    ``U^n`` (``tile_velocity``).
+    ``U^n`` (``boundaries.halo_velocity`` in the halo).
     """
     nyp, nxp = h0.shape
     ny, nx = nyp - 2 * G, nxp - 2 * G
