@@ -33,6 +33,9 @@ FIELDS = ("depth", "hu", "hv", "face_flux_x", "face_flux_y")
 # the predicted depth and displacements; the corrected state and
 # displacements; the positivity factors.
 FIELDS_EXCHANGED_PER_STEP = 6 + 3 + 5 + 1
+# With an open side, also: the depth before the outfall ghosts are set at the
+# start, and the predicted depth and the corrected state after theirs.
+OUTFALL_FIELDS_PER_STEP = 1 + 1 + 3
 
 
 def _mpiexec():
@@ -288,6 +291,7 @@ def test_halo_bytes_per_step_are_the_strips_of_the_shared_sides(launched, n, lay
     spec = case["options"]["boundaries"]
     spec = spec if isinstance(spec, dict) else dict.fromkeys(("south", "west"), spec)
     periodic = (spec["south"] == "periodic", spec["west"] == "periodic")
+    fields = FIELDS_EXCHANGED_PER_STEP + (OUTFALL_FIELDS_PER_STEP if "open" in spec.values() else 0)
     expected = []
     for t in decompose(case["args"][0].shape, n, layout):
         ny, nx = t.shape
@@ -295,7 +299,7 @@ def test_halo_bytes_per_step_are_the_strips_of_the_shared_sides(launched, n, lay
         strip = sum(8 * G * (length + 2 * G) for dy, dx, length in sides
                     if t.neighbour(dy, dx, periodic) is not None)
         # every step's fields, plus the closed mask once at construction
-        expected.append(round(strip * (FIELDS_EXCHANGED_PER_STEP + 1 / result["steps"])))
+        expected.append(round(strip * (fields + 1 / result["steps"])))
     assert result["halo_bytes_per_step"] == expected
 
 

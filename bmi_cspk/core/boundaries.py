@@ -54,6 +54,7 @@ SIDES = ("west", "east", "south", "north")
 
 WALL, OPEN, PERIODIC, DISCHARGE, DEPTH, STAGE, SUPERCRITICAL = range(7)
 BOUNDARY_KINDS = {"wall": WALL, "open": OPEN, "periodic": PERIODIC}
+_KEEP = -1  # for ``_fill_y``: leave this side's halo as it is
 
 
 @njit(cache=True)
@@ -98,13 +99,13 @@ def _fill_y(a, kind_s, kind_n, parity):
                 a[j0 - 1 - k, i] = parity * a[j0 + k, i]
             elif kind_s == PERIODIC:
                 a[j0 - 1 - k, i] = a[j1 - k, i]
-            else:
+            elif kind_s != _KEEP:
                 a[j0 - 1 - k, i] = a[j0, i]
             if kind_n == WALL:
                 a[j1 + 1 + k, i] = parity * a[j1 - k, i]
             elif kind_n == PERIODIC:
                 a[j1 + 1 + k, i] = a[j0 + k, i]
-            else:
+            elif kind_n != _KEEP:
                 a[j1 + 1 + k, i] = a[j1, i]
 
 
@@ -286,11 +287,14 @@ def apply_imposed_ghosts(h, hu, hv, b, closed, kinds, q_bc, h_bc, g, h_dry, open
     nyp, nxp = h.shape
     for side in range(4):
         if side == SOUTH and (_is_imposed(kinds[WEST]) or _is_imposed(kinds[EAST])):
-            # the corners mirror/copy the x halo, which has just changed
-            _fill_y(h, kinds[SOUTH], kinds[NORTH], 1.0)
+            # the corners mirror/copy the x halo, which has just changed (but
+            # a characteristic y side holds its halo through the stages)
+            ks = _KEEP if (open_only and _is_characteristic(kinds[SOUTH])) else kinds[SOUTH]
+            kn = _KEEP if (open_only and _is_characteristic(kinds[NORTH])) else kinds[NORTH]
+            _fill_y(h, ks, kn, 1.0)
             if momentum:
-                _fill_y(hu, kinds[SOUTH], kinds[NORTH], 1.0)
-                _fill_y(hv, kinds[SOUTH], kinds[NORTH], -1.0)
+                _fill_y(hu, ks, kn, 1.0)
+                _fill_y(hv, ks, kn, -1.0)
         kind = kinds[side]
         if not (kind == OPEN or (_is_characteristic(kind) and not open_only)):
             continue

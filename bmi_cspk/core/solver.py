@@ -483,11 +483,11 @@ class CsphTvd:
         # follows its numerator) ...
         self._fill_halo(self._u0, -1.0, 1.0)
         self._fill_halo(self._v0, 1.0, -1.0)
+        if self._open_sides():
+            # the outfall ghosts read the depth along the edge, on a decomposed
+            # run's tile cuts too
+            self._exchange(self._h0)
         if self._imposed_sides():
-            if self._open_sides():
-                # the outfall ghosts read the cells along the edge, on a
-                # decomposed run's tile cuts too
-                self._exchange(self._h0, self._hu0, self._hv0)
             apply_imposed_ghosts(self._h0, self._hu0, self._hv0, self._bp, self._closed_u8,
                                  self._halo_kinds, self._bc_q, self._bc_h, self.gravity,
                                  self.dry_depth, False, True)
@@ -638,7 +638,9 @@ class CsphTvd:
         return bool((self._halo_kinds >= DISCHARGE).any())
 
     def _open_sides(self):
-        return bool((self._halo_kinds == OPEN).any())
+        # the run's sides, not the tile's: every tile of a decomposed run
+        # makes the same halo exchanges
+        return bool((self._kinds == OPEN).any())
 
     def _imposed_sides(self):
         return self._characteristic_sides() or self._open_sides()
