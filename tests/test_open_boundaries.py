@@ -181,3 +181,33 @@ def test_hugo_site_under_rain_takes_nothing_in_through_its_open_sides():
     assert mb["boundary_inflow"] <= 1e-9 * mb["sources"]
     assert mb["boundary_outflow"] > 0.0
     assert mb["closure_error"] <= 1e-12
+
+
+# -------------------------------------------------- stage sides (issue 12, defect 7)
+@pytest.mark.parametrize("stage", [1e6, 3.0])
+def test_stage_side_above_the_terrain_fills_to_the_stage_not_above_it(stage):
+    # issue 12: {"stage": 1e6} gave 6.3e7 m of depth after one step. A stage is
+    # a reservoir at rest: the water it sends in has at most its head.
+    s = CsphTvd(np.zeros((3, 8)), 1.0, depth=0.5, boundaries={"west": {"stage": stage}})
+    s.step()
+    assert s.stage.max() <= stage
+    highest = 0.0
+    for _ in range(2000):
+        s.step()
+        assert np.all(np.isfinite(s.depth)) and np.all(np.isfinite(s.hu)) and np.all(np.isfinite(s.hv))
+        highest = max(highest, float(s.stage.max()))
+    # the inflow's wave, reflected at the far wall, overshoots for a while
+    # (measured 0.09 % for 1e6 m, 0.6 % for 3 m over 0.5 m of water)
+    assert highest <= stage * 1.01
+    assert s.stage == pytest.approx(np.full((3, 8), stage), rel=1e-12)
+    assert s.mass_balance["closure_error"] <= 1e-12
+
+
+def test_stage_side_below_the_lake_drains_it_to_the_stage():
+    s = CsphTvd(np.zeros((3, 8)), 1.0, depth=0.5, boundaries={"west": {"stage": 0.2}})
+    for _ in range(2000):
+        s.step()
+        assert s.stage.max() <= 0.5
+    assert s.stage == pytest.approx(np.full((3, 8), 0.2), rel=1e-12)
+    mb = s.mass_balance
+    assert mb["boundary_outflow"] - mb["boundary_inflow"] == pytest.approx(0.3 * 24, rel=1e-12)

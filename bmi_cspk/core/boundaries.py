@@ -15,30 +15,41 @@ stages of a step, while the open ones follow each stage's state.
 
 Open sides are free outfalls. Water leaves through them at the rate the
 interior sets and never enters, and a lake at rest against one stays at rest
-whatever the bed does there. Their ghosts (``apply_imposed_ghosts``):
+whatever the bed does there. Their ghosts (``apply_imposed_ghosts``, set at
+the start of a step and again from each stage's state):
 
 * the bed goes on with the slope between the edge cell and the cell inside it
-  (``fill_bed_ghosts``), flat where either is closed;
+  (``fill_bed_ghosts``), flat where either is closed or the edge is dry (a
+  bank stays a bank: its ghosts never become a hole below the water beside
+  it);
 * the free surface goes on falling as it falls from the inner cell to the edge
   cell and never rises: the ghost surface is at most the edge cell's, its
   depth whatever that surface leaves above the ghost bed. Uniform flow down a
   slope then sees ghosts of its own depth (no drawdown or backwater at the
   outlet), a lake at rest sees its own level over any bed, and a film running
-  down a steep slope sees the waterfall it runs into. A dry or closed inner
-  cell is a bank: the surface is held level there, and a dry edge has dry
-  ghosts. (Copying the depth over the extrapolated bed, as before, put the
-  ghost surface above a lake whose bed rises toward the side, and through a
-  closed cell the bed ghosts could stand metres high: water flowed in
-  without limit.)
-* the normal velocity is the edge cell's where it points out and the inner
-  cell is a real neighbour of the edge (a flow through the edge), else zero;
-  the tangential one is copied. An edge cell in a pocket (its inner cell
-  closed or a bank) has no pressure to stop its outflow, and with the
-  outflow carried on by its ghosts a lake drained through such pockets in an
-  unstable mode; with still ghosts it only leaves as the surface drives it;
+  down a steep slope sees the waterfall it runs into. (Copying the depth over
+  the extrapolated bed, as before, put the ghost surface above a lake whose
+  bed rises toward the side, and through a closed cell the bed ghosts could
+  stand metres high: water flowed in without limit.)
+* the normal discharge is the outflow of the edge cell or of the cell inside
+  it, whichever leaves more slowly, carried over the ghost depth; inward it
+  is zero; the tangential velocity is the edge cell's;
+* the surface's fall and the outflow are carried on only where the edge cell
+  sits in open water (``_outfall_inner``): elsewhere, beside a bank or a
+  closed cell, or in a corner draining through two open sides, the ghosts
+  hold the edge's level and stand still. There the edge cell lacks some of
+  the pressure that holds an outflow in check, and ghosts that passed its
+  outflow on let lakes at rest drain in modes growing 10 % a step (found on
+  random lakes, ``tests/test_open_boundaries.py``);
 * ``close_outfall_inflow`` zeroes the flux through any open face that would
   still carry water inward (a reconstructed state can), so an open side takes
   in nothing, exactly.
+
+A stage side is a reservoir at rest at that stage: where it fills the domain
+the boundary takes the state between the reservoir and the interior, whose
+energy head is at most the stage, and the time step resolves the waves it
+sends in (``apply_imposed_ghosts`` returns their signal rate); where the
+interior stands higher it drains toward the stage.
 """
 
 import math
@@ -205,6 +216,8 @@ def _characteristic_state(kind, q_bc, h_bc, h_i, un_i, ut_i, b_i, b_ghost, g):
     turned into the depth it gives on the boundary cell's own bed before the
     invariant is used: still water at the imposed stage then stays still over
     a sloping bed (the ghost itself holds the stage over its extrapolated bed).
+    Where a stage fills the domain it is a reservoir at rest (see the module
+    docstring).
     """
     c_i = math.sqrt(g * h_i)
     r_out = un_i - 2.0 * c_i
@@ -219,7 +232,20 @@ def _characteristic_state(kind, q_bc, h_bc, h_i, un_i, ut_i, b_i, b_ghost, g):
     if kind == DEPTH:
         return h_bc, r_out + 2.0 * math.sqrt(g * h_bc), ut_i
     h_edge = max(h_bc - b_i, 0.0)  # h_bc holds the stage
-    return max(h_bc - b_ghost, 0.0), r_out + 2.0 * math.sqrt(g * h_edge), ut_i
+    c_s = math.sqrt(g * h_edge)
+    un_star = 0.5 * (2.0 * c_s + r_out)
+    if un_star > 0.0:
+        # Inflow: the stage is a reservoir at rest. The boundary takes the
+        # state between it and the interior (two-rarefaction star state, or the
+        # sonic point of the reservoir's rarefaction where that is
+        # supercritical), whose energy head is at most the stage: imposing the
+        # stage's depth with the invariant's velocity sent water in with up to
+        # twice the head and filled cells far above the stage.
+        c_star = 0.25 * (2.0 * c_s - r_out)
+        if un_star > c_star:
+            un_star = c_star = 2.0 * c_s / 3.0
+        return max(b_i + c_star * c_star / g - b_ghost, 0.0), un_star, ut_i
+    return max(h_bc - b_ghost, 0.0), r_out + 2.0 * c_s, ut_i
 
 
 @njit(cache=True)
@@ -234,13 +260,14 @@ def _outfall_inner(h, hu, hv, b, closed, kinds, jj, ii, jk, ik, a0, a1):
     cell (``sph.classify_neighbour``): the water leaving the edge is then a
     flow through it, which the ghosts may carry on. Both need the edge cell to
     sit in open water: its neighbours along the side and the three cells
-    inside it wet and not closed. Next to a bank or a closed cell the edge
-    cell lacks some of the pressure that holds an outflow in check, and
-    ghosts that carried its outflow on (or lowered the surface further) let
-    a lake at rest drain through it in a mode growing 10 % a step; there the
-    ghosts hold the edge's level and stand still. (The halo of ``h`` must be
-    complete: a decomposed run exchanges it first, so that a tile decides as
-    a serial run does at its cuts.)
+    inside it wet and not closed, and not a corner between two open sides
+    that it drains through both (``hu, hv`` its discharges). Next to a bank or
+    a closed cell the edge cell lacks some of the pressure that holds an
+    outflow in check, and ghosts that carried its outflow on (or lowered the
+    surface further) let a lake at rest drain through it in a mode growing
+    10 % a step; there the ghosts hold the edge's level and stand still. (The
+    halo of ``h`` must be complete: a decomposed run exchanges it first, so
+    that a tile decides as a serial run does at its cuts.)
     """
     nyp, nxp = closed.shape
     wet = h[jj, ii] > 0.0 and h[jk, ik] > 0.0 and closed[jj, ii] == 0
@@ -266,7 +293,7 @@ def _outfall_inner(h, hu, hv, b, closed, kinds, jj, ii, jk, ik, a0, a1):
 
 
 @njit(cache=True)
-def apply_imposed_ghosts(h, hu, hv, b, closed, kinds, q_bc, h_bc, g, h_dry, open_only, momentum):
+def apply_imposed_ghosts(h, hu, hv, b, closed, kinds, q_bc, h_bc, g, h_dry, open_only, momentum, ax, ay):
     """Overwrite the halo of depth and momentum on open and characteristic
     sides from the boundary cells' state.
 
@@ -275,6 +302,12 @@ def apply_imposed_ghosts(h, hu, hv, b, closed, kinds, q_bc, h_bc, g, h_dry, open
     hold theirs (``hold_inflow_ghosts``). Without ``momentum`` only the depth
     ``h`` is set (``hu, hv`` are then neither read nor written: the
     predicted depth has no discharges beside it).
+
+    Returns the largest signal rate (26) of the characteristic ghost states,
+    ``(|u_n| + c) a_n + (|u_t| + c) a_t`` with ``ax = 1/dx`` and ``ay = 1/dy``
+    (0 along a direction of a single cell), as ``load_tile`` takes it for a
+    cell: a step must resolve the waves a ghost sends in (a stage far above
+    the terrain sends in fast ones).
 
     Open sides get the free-outfall ghosts of the module docstring.
     ``{"discharge": q}`` imposes the unit discharge and takes the depth from
@@ -285,6 +318,7 @@ def apply_imposed_ghosts(h, hu, hv, b, closed, kinds, q_bc, h_bc, g, h_dry, open
     copied on level and open sides. ``closed`` is the padded mask as bytes.
     """
     nyp, nxp = h.shape
+    rate = 0.0
     for side in range(4):
         if side == SOUTH and (_is_imposed(kinds[WEST]) or _is_imposed(kinds[EAST])):
             # the corners mirror/copy the x halo, which has just changed (but
@@ -365,6 +399,9 @@ def apply_imposed_ghosts(h, hu, hv, b, closed, kinds, q_bc, h_bc, g, h_dry, open
                 hg, ung, utg = _characteristic_state(
                     kind, q_bc[side], h_bc[side], h_i, un_i, ut_i, b[jj, ii], b[jg, ig], g
                 )
+                c_g = math.sqrt(g * hg)
+                a_n, a_t = (ax, ay) if x_side else (ay, ax)
+                rate = max(rate, (abs(ung) + c_g) * a_n + (abs(utg) + c_g) * a_t)
                 h[jg, ig] = hg
                 if x_side:
                     hu[jg, ig] = hg * sign * ung
@@ -380,6 +417,7 @@ def apply_imposed_ghosts(h, hu, hv, b, closed, kinds, q_bc, h_bc, g, h_dry, open
             if momentum:
                 _fill_x(hu, kinds[WEST], kinds[EAST], -1.0, r0, r0 + G)
                 _fill_x(hv, kinds[WEST], kinds[EAST], 1.0, r0, r0 + G)
+    return rate
 
 
 @njit(cache=True)

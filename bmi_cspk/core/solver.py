@@ -380,6 +380,9 @@ class CsphTvd:
         self._fy = np.zeros((3, ny + 1, nx))
         self._row = np.zeros(ny)
         self._row_rate = np.zeros(ny)
+        self._ghost_rate = 0.0
+        # 1/dx, 1/dy in (26), 0 along a direction of a single cell (as ``load_tile``)
+        self._rate_axes = (1.0 / self.dx if nx > 1 else 0.0, 1.0 / self.dy if ny > 1 else 0.0)
         self._bad = np.zeros(ny, dtype=np.int64)
         self._stage = np.zeros(self.shape)
         cl = np.zeros(padded)
@@ -487,10 +490,11 @@ class CsphTvd:
             # the outfall ghosts read the depth along the edge, on a decomposed
             # run's tile cuts too
             self._exchange(self._h0)
+        self._ghost_rate = 0.0
         if self._imposed_sides():
-            apply_imposed_ghosts(self._h0, self._hu0, self._hv0, self._bp, self._closed_u8,
-                                 self._halo_kinds, self._bc_q, self._bc_h, self.gravity,
-                                 self.dry_depth, False, True)
+            self._ghost_rate = apply_imposed_ghosts(
+                self._h0, self._hu0, self._hv0, self._bp, self._closed_u8, self._halo_kinds,
+                self._bc_q, self._bc_h, self.gravity, self.dry_depth, False, True, *self._rate_axes)
             # ... except where ghost states are imposed: recomputed there
             halo_velocity(self._h0, self._hu0, self._hv0, self.dry_depth, self._u0, self._v0)
         self._exchange(self._bp, self._h0, self._hu0, self._hv0, self._u0, self._v0)
@@ -524,7 +528,7 @@ class CsphTvd:
 
     def _stable_dt(self):
         # the rows' largest signal rates of (26) come with the state (``_load``)
-        rate = self._global_max(float(self._row_rate.max()))
+        rate = self._global_max(max(float(self._row_rate.max()), self._ghost_rate))
         if self.viscosity > 0.0:
             rate = max(rate, 2.0 * self.viscosity * (1.0 / self.dx**2 + 1.0 / self.dy**2))
         if rate <= 0.0:
@@ -658,7 +662,7 @@ class CsphTvd:
         if self._open_sides():
             apply_imposed_ghosts(h, hu, hv, self._bp, self._closed_u8, self._halo_kinds,
                                  self._bc_q, self._bc_h, self.gravity, self.dry_depth, True,
-                                 momentum)
+                                 momentum, *self._rate_axes)
             self._exchange(*((h, hu, hv) if momentum else (h,)))
 
     def _fill_theta_halo(self):
