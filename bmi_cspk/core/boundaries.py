@@ -427,12 +427,12 @@ def halo_velocity(h, hu, hv, h_dry, u, v):
     values that filling ``u, v`` themselves gives)."""
     nyp, nxp = h.shape
     for jj in range(nyp):
-        inner = G <= jj < nyp - G
-        for ii in range(nxp):
-            if inner and G <= ii < nxp - G:
-                continue
-            u[jj, ii] = velocity(h[jj, ii], hu[jj, ii], h_dry)
-            v[jj, ii] = velocity(h[jj, ii], hv[jj, ii], h_dry)
+        halo_row = jj < G or jj >= nyp - G
+        for ii in range(nxp if halo_row else 2 * G):
+            # the whole of a halo row, else its G cells on either side
+            i = ii if (halo_row or ii < G) else nxp - 2 * G + ii
+            u[jj, i] = velocity(h[jj, i], hu[jj, i], h_dry)
+            v[jj, i] = velocity(h[jj, i], hv[jj, i], h_dry)
 
 
 @njit(cache=True)
