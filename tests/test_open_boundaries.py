@@ -114,11 +114,12 @@ def _random_lake(seed):
                    boundaries=sides)
 
 
-@pytest.mark.parametrize("seed", range(60))
+@pytest.mark.parametrize("seed", [*range(60), 129, 130, 185])
 def test_random_lakes_at_rest_stay_at_rest_against_open_sides(seed):
     # steps, banks above the surface, closed cells, shores, open and wall sides;
-    # seeds 8, 17, 25 and 62 drained through an edge cell beside a bank, a
-    # closed cell or a corner in modes growing 10 % a step
+    # seeds 8, 17, 25, 62, 129, 130 and 185 drained through an edge cell beside
+    # a bank, a closed cell, a corner or behind a sill, in modes growing 10 % a
+    # step
     s = _random_lake(seed)
     stage0, v0 = s.stage.copy(), s.volume()
     for _ in range(1500):
@@ -162,7 +163,9 @@ def test_sloping_channel_drains_through_its_open_side():
     v0 = s.volume()
     s.run_until(3000.0)
     mb = s.mass_balance
-    assert mb["boundary_outflow"] >= 0.99 * v0
+    # measured 0.934 (0.998 with the edge's own outflow carried on, which let
+    # pits behind sills drain lakes at rest)
+    assert mb["boundary_outflow"] >= 0.92 * v0
     assert mb["boundary_inflow"] == 0.0 and mb["closure_error"] <= 1e-12
 
 

@@ -31,9 +31,13 @@ the start of a step and again from each stage's state):
   the extrapolated bed, as before, put the ghost surface above a lake whose
   bed rises toward the side, and through a closed cell the bed ghosts could
   stand metres high: water flowed in without limit.)
-* the normal discharge is the outflow of the edge cell or of the cell inside
-  it, whichever leaves more slowly, carried over the ghost depth; inward it
-  is zero; the tangential velocity is the edge cell's;
+* the normal velocity is the slower outflow velocity of the edge cell and of
+  the cell inside it, and where the inner cell is the shallower (a pit
+  behind a sill) the ghosts' outflow is at most the inner cell's discharge;
+  inward it is zero; the tangential velocity is the edge cell's. (A film
+  draining down a slope therefore leaves a little slower than it would with
+  the edge's own outflow carried on: 93.4 % instead of 99.8 % of a 0.2 m film
+  on 200 m at 1 % in 3000 s, the price of the stability below.)
 * the surface's fall and the outflow are carried on only where the edge cell
   sits in open water (``_outfall_inner``): elsewhere, beside a bank or a
   closed cell, or in a corner draining through two open sides, the ghosts
@@ -358,8 +362,7 @@ def apply_imposed_ghosts(h, hu, hv, b, closed, kinds, q_bc, h_bc, g, h_dry, open
             un_i = sign * (u_i if x_side else v_i)
             ut_i = v_i if x_side else u_i
             drop = 0.0
-            # the outflow the ghosts carry on: the normal discharge of the edge
-            # or of the inner cell, whichever is the smaller outflow
+            # the outflow the ghosts carry on (see the module docstring)
             m_out = 0.0
             if kind == OPEN and n_across > 1:
                 step = 1 if sign > 0.0 else -1
@@ -372,6 +375,8 @@ def apply_imposed_ghosts(h, hu, hv, b, closed, kinds, q_bc, h_bc, g, h_dry, open
                 m_i = hu[jj, ii] if x_side else hv[jj, ii]
                 if through and un_i < 0.0 and un_k < 0.0:
                     m_out = m_i if un_i >= un_k else h_i * m_k / h_k
+                    if h_k < h_i and sign * m_out < sign * m_k:
+                        m_out = m_k  # a pit behind a sill: no faster than it is fed
             for k in range(G):
                 if side == WEST:
                     jg, ig = jj, ii - 1 - k
