@@ -304,8 +304,8 @@ def apply_imposed_ghosts(h, hu, hv, b, closed, kinds, q_bc, h_bc, g, h_dry, open
     At the start of a step all of them; after a stage (``open_only``) the
     open sides, which follow the stage's state, while the characteristic ones
     hold theirs (``hold_inflow_ghosts``). Without ``momentum`` only the depth
-    ``h`` is set (``hu, hv`` are then neither read nor written: the
-    predicted depth has no discharges beside it).
+    ``h`` is set, and ``hu, hv`` are only read (the predicted depth has no
+    discharges of its own: those of the start of the step stand in).
 
     Returns the largest signal rate (26) of the characteristic ghost states,
     ``(|u_n| + c) a_n + (|u_t| + c) a_t`` with ``ax = 1/dx`` and ``ay = 1/dy``

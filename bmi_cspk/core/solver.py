@@ -656,9 +656,9 @@ class CsphTvd:
 
     def _follow_outfalls(self, h, hu, hv, momentum):
         """The open sides' ghosts of a stage's state, whose halo is complete
-        (``h`` alone when ``momentum`` is false: ``hu, hv`` are then not
-        touched), and a decomposed run's halo exchanged again: the corners a
-        tile cut shares are those its neighbour computed."""
+        (``h`` alone when ``momentum`` is false: ``hu, hv`` are then only
+        read), and a decomposed run's halo exchanged again: the corners a tile
+        cut shares are those its neighbour computed."""
         if self._open_sides():
             apply_imposed_ghosts(h, hu, hv, self._bp, self._closed_u8, self._halo_kinds,
                                  self._bc_q, self._bc_h, self.gravity, self.dry_depth, True,
