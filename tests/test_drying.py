@@ -196,10 +196,17 @@ def test_water_poured_over_a_vertical_step_still_falls():
     bed = np.where(np.arange(40) < 20, 2.0, 0.0) * np.ones((4, 1))
     s = CsphTvd(bed, 1.0, boundaries={"west": {"discharge": 0.05}, "east": "open"}, manning_n=0.03)
     bound = math.sqrt(2.0 * GRAVITY * relief(s))
-    while s.time < 300.0:
-        s.step(until=300.0)
+    # The fall flickers by a few tenths of a per cent from step to step, so
+    # the discharges are compared as means over the last 300 s (the upper
+    # reach is steady by then; the flat lower one still fills).
+    upstream = brink = window = 0.0
+    while s.time < 1200.0:
+        dt = s.step(until=1200.0)
         assert_sane(s, bound)
-    upstream, brink = s.face_flux_x[:, 10], s.face_flux_x[:, 20]
+        if s.time > 900.0:
+            upstream, brink = upstream + dt * s.face_flux_x[:, 10], brink + dt * s.face_flux_x[:, 20]
+            window += dt
+    upstream, brink = upstream / window, brink / window
     assert upstream.min() > 0.049
     assert brink == pytest.approx(upstream, rel=1e-3)
     assert (s.depth[:, 20:] > 0.1).all()  # the lower reach is flowing

@@ -214,3 +214,32 @@ def test_stage_side_below_the_lake_drains_it_to_the_stage():
     assert s.stage == pytest.approx(np.full((3, 8), 0.2), rel=1e-12)
     mb = s.mass_balance
     assert mb["boundary_outflow"] - mb["boundary_inflow"] == pytest.approx(0.3 * 24, rel=1e-12)
+
+
+@pytest.mark.parametrize("ny", [1, 2, 6])
+@pytest.mark.parametrize("sides", [
+    {"south": {"stage": 1.0}, "east": "open"},
+    {"south": {"stage": 1.0}, "east": {"stage": 1.0}},
+    {"north": {"stage": 1.0}, "west": "open"},
+    {"west": {"stage": 1.0}, "north": "open", "south": {"stage": 1.0}},
+])
+def test_a_lake_at_rest_stays_at_rest_where_a_characteristic_side_meets_another(ny, sides):
+    # The corner ghost between two sides is the corner cell's diagonal neighbour
+    # only; filled side by side it held a stage side's depth over an open
+    # side's extrapolated bed and drove a 1 cm/s current into the still lake.
+    bed = np.tile([0.0, 0.025, 0.05, 0.1], (ny, 1)) + 0.03 * np.arange(ny)[:, None]
+    s = CsphTvd(bed, 0.5, depth=1.0 - bed, boundaries=sides)
+    for _ in range(200):
+        s.step()
+    assert np.abs(s.hu).max() <= 1e-12 and np.abs(s.hv).max() <= 1e-12
+    np.testing.assert_allclose(s.stage, 1.0, rtol=0, atol=1e-12)
+
+
+def test_a_side_turned_characteristic_between_steps_walls_its_corners():
+    bed = np.tile([0.0, 0.025, 0.05, 0.1], (3, 1))
+    s = CsphTvd(bed, 0.5, depth=1.0 - bed, boundaries={"east": "open"})
+    s.step()
+    s.set_boundary("south", {"stage": 1.0})
+    for _ in range(200):
+        s.step()
+    assert np.abs(s.hu).max() <= 1e-12 and np.abs(s.hv).max() <= 1e-12

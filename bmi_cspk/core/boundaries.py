@@ -477,3 +477,82 @@ def close_outfall_inflow(fx, fy, kinds):
             fy[0, 0, i] = fy[1, 0, i] = fy[2, 0, i] = 0.0
         if kinds[NORTH] == OPEN and fy[0, nfy - 1, i] < 0.0:
             fy[0, nfy - 1, i] = fy[1, nfy - 1, i] = fy[2, nfy - 1, i] = 0.0
+
+
+@njit(cache=True)
+def _is_inflow(kind):
+    return kind == DISCHARGE or kind == SUPERCRITICAL
+
+
+@njit(cache=True)
+def _inflow_face(flux, c_normal, c_tangential, jf, if_, sign, q, h_ghost):
+    """Set one face's flux to a unit inflow ``q`` [m^2/s] entering along
+    ``sign`` (+1: toward increasing index) with depth ``h_ghost``: mass
+    ``sign q``, normal momentum ``q^2 / h`` (the inflow's own advection),
+    no tangential momentum (the inflow carries none)."""
+    flux[0, jf, if_] = sign * q
+    flux[c_normal, jf, if_] = q * q / h_ghost if h_ghost > 0.0 else 0.0
+    flux[c_tangential, jf, if_] = 0.0
+
+
+@njit(cache=True)
+def impose_inflow_discharge(fx, fy, h, closed, kinds, q_bc):
+    """A discharge side (``{"discharge": q}``, and supercritical inflow) lets
+    exactly ``q`` per unit width in through each face of an open edge cell.
+
+    The Riemann flux between the imposed ghost and the edge cell is not
+    ``q``: on a sloping bed the ghost's depth, taken from the flat-bed
+    Riemann invariant, stands off the edge's surface, and a side at ``q = 0``
+    (a hydrograph's quiet start) drained a lake at rest through it (its stage
+    fell 0.2 m in 200 steps on a 5 % slope, measured); at ``q > 0`` the side
+    let in 0.2 % less than asked. The ghost states still feed the SPH
+    pressure gradient; the face carries the prescribed flux. ``h`` is the
+    depth tile at the start of the step (its halo holds the ghost depths),
+    ``closed`` the padded mask as bytes; ``fx, fy`` are the face fluxes."""
+    ny, nfx = fx.shape[1], fx.shape[2]
+    nfy, nx = fy.shape[1], fy.shape[2]
+    inflow_w, inflow_e = _is_inflow(kinds[WEST]), _is_inflow(kinds[EAST])
+    inflow_s, inflow_n = _is_inflow(kinds[SOUTH]), _is_inflow(kinds[NORTH])
+    for j in range(ny):
+        jj = j + G
+        if inflow_w and closed[jj, G] == 0:
+            _inflow_face(fx, 1, 2, j, 0, 1.0, q_bc[WEST], h[jj, G - 1])
+        if inflow_e and closed[jj, G + nx - 1] == 0:
+            _inflow_face(fx, 1, 2, j, nfx - 1, -1.0, q_bc[EAST], h[jj, G + nx])
+    for i in range(nx):
+        ii = i + G
+        if inflow_s and closed[G, ii] == 0:
+            _inflow_face(fy, 2, 1, 0, i, 1.0, q_bc[SOUTH], h[G - 1, ii])
+        if inflow_n and closed[G + ny - 1, ii] == 0:
+            _inflow_face(fy, 2, 1, nfy - 1, i, -1.0, q_bc[NORTH], h[G + ny, ii])
+
+
+def close_domain_corners(closed, kinds):
+    """Mark the halo corners where a characteristic side (discharge, depth,
+    stage, supercritical inflow) meets another physical side as closed (walls).
+
+    A corner ghost is nobody's face neighbour: it enters only the SPH
+    gradient (13) of the corner cell, as its diagonal neighbour. Beside a
+    characteristic side its depth is that side's imposed state, copied or
+    mirrored by the other side's rule, while its bed follows the bed rule
+    of both (extrapolated along an open side), so its surface stands off a
+    lake at rest and drives a current no face flux relieves (1 cm/s at a
+    stage side beside an open or another stage side, measured). As a wall
+    it adds nothing. Corners of walls, open and periodic sides keep their
+    ghosts, which those rules make consistent (and which keep a channel
+    uniform across its width: a 1-D channel needs its end cells' diagonals
+    for the gradient along it); so do the corners on a tile's shared sides
+    (PERIODIC in ``kinds``), which have a real neighbour. ``closed`` is the
+    padded mask (1.0 closed), ``kinds`` the halo's side kinds; the corners
+    are recomputed whenever a side's kind changes.
+    """
+    nyp, nxp = closed.shape
+    for south in (True, False):
+        for west in (True, False):
+            y_kind, x_kind = kinds[SOUTH if south else NORTH], kinds[WEST if west else EAST]
+            rows = slice(0, G) if south else slice(nyp - G, nyp)
+            cols = slice(0, G) if west else slice(nxp - G, nxp)
+            if y_kind == PERIODIC or x_kind == PERIODIC:
+                continue
+            if y_kind >= DISCHARGE or x_kind >= DISCHARGE:
+                closed[rows, cols] = 1.0

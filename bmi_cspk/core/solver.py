@@ -39,13 +39,16 @@ from .boundaries import (
     OPEN,
     PERIODIC,
     SIDES,
+    SUPERCRITICAL,
     G,
     apply_imposed_ghosts,
+    close_domain_corners,
     close_outfall_inflow,
     fill_bed_ghosts,
     fill_ghosts,
     halo_velocity,
     hold_inflow_ghosts,
+    impose_inflow_discharge,
 )
 from .fluxes import flux_scratch
 from .forces import FRICTION_CHEZY, FRICTION_MANNING, FRICTION_NONE, wind_stress
@@ -325,6 +328,12 @@ class CsphTvd:
         except ValueError:
             self._kinds[k], self._bc_q[k], self._bc_h[k] = previous  # a refused change leaves nothing behind
             raise
+        if self._kinds[k] != previous[0]:
+            self._kinds_changed()
+
+    def _kinds_changed(self):
+        """A side's kind has changed: the halo's closed cells follow it."""
+        self._fill_closed_halo()
 
     @property
     def infiltration(self):
@@ -377,14 +386,23 @@ class CsphTvd:
         self._stage = np.zeros(self.shape)
         self._velocity_scratch = (np.zeros(self.shape), np.zeros(self.shape), np.zeros(self.shape),
                                   np.zeros(self.shape, dtype=bool))
-        cl = np.zeros(padded)
+        self._closed_p = np.zeros(padded, dtype=bool)
+        # the sub-step kernels read the mask as bytes (see ``stages``)
+        self._closed_u8 = self._closed_p.view(np.uint8)
+        self._open = ~self._closed_p[G:-G, G:-G]  # the halo aside, fixed: the cells' own mask
+        self._fill_closed_halo()
+
+    def _fill_closed_halo(self):
+        """The padded closed mask: the cells', and the halo's from the side
+        kinds (walls and open sides copy the edge, periodic sides wrap, the
+        corners beside a characteristic side are walls: ``close_domain_corners``).
+        Rebuilt whenever a side's kind changes. Collective in a decomposed run."""
+        cl = np.zeros(self._closed_p.shape)
         cl[G:-G, G:-G] = self.closed
         fill_ghosts(cl, self._halo_kinds, 1.0, 1.0)
         self._exchange(cl)
-        self._closed_p = cl > 0.5
-        # the sub-step kernels read the mask as bytes (see ``stages``)
-        self._closed_u8 = self._closed_p.view(np.uint8)
-        self._open = ~self._closed_p[G:-G, G:-G]
+        close_domain_corners(cl, self._halo_kinds)
+        self._closed_p[...] = cl > 0.5
 
     # ------------------------------------------------------------- properties
     @property
@@ -705,6 +723,9 @@ class CsphTvd:
                                disp, h, self._limiter_code, self._riemann_code, g, flux, scratch)
         if self._open_sides():
             close_outfall_inflow(self._fx, self._fy, self._halo_kinds)
+        if self._inflow_sides():
+            impose_inflow_discharge(self._fx, self._fy, self._h0, self._closed_u8, self._halo_kinds,
+                                    self._bc_q)
 
         stages.positivity_factors(tau, dx, dy, self._h1, self._closed_u8, self._fx, self._fy,
                                   self._theta)
@@ -735,6 +756,9 @@ class CsphTvd:
         # the run's sides, not the tile's: every tile of a decomposed run
         # makes the same halo exchanges
         return bool((self._kinds == OPEN).any())
+
+    def _inflow_sides(self):
+        return bool(((self._kinds == DISCHARGE) | (self._kinds == SUPERCRITICAL)).any())
 
     def _imposed_sides(self):
         return self._characteristic_sides() or self._open_sides()

@@ -293,11 +293,11 @@ class DistributedCsphTvd(CsphTvd):
     def _set_halo_kinds(self):
         self._halo_kinds = np.where(self._shared, PERIODIC, self._kinds).astype(np.int64)
 
-    def set_boundary(self, side, spec):
-        """Change one side's boundary condition; every rank must make the same
-        change (a side cannot turn periodic alone, so the exchange stays)."""
-        super().set_boundary(side, spec)
+    def _kinds_changed(self):
+        # ``set_boundary`` is collective here: every rank must make the same
+        # change (a side cannot turn periodic alone, so the exchange stays)
         self._set_halo_kinds()
+        super()._kinds_changed()
 
     def _exchange(self, *tiles):
         self._halo.exchange(*tiles)
