@@ -36,6 +36,7 @@ Variables (all ``node`` on grid 0)
     ``land_surface_water_flowing__y_component_of_z_integral_of_velocity``  m2 s-1   out  core
     ``atmosphere_rainfall_water__volume_flux``                             m s-1    in   BMI
     ``land_surface_water_infiltration__volume_flux``                       m s-1    in   BMI
+    ``soil_surface_water_infiltration__time_integral_of_volume_flux``      m        out  core
     ``land_surface__elevation``                                            m        in   core
     ``land_surface_water_flowing__cube_of_manning-formula_n_parameter``    s3 m-1   in   BMI
     ``land_surface_water_flowing__x_component_of_body_force_acceleration`` m s-2    in   core
@@ -93,6 +94,15 @@ Inputs, outputs and memory
     more water than a cell holds, so on a cell that runs dry the infiltration
     actually applied is less than the rate asked for.
 
+    The config's ``infiltration`` law (constant, Horton, Green-Ampt; see
+    :mod:`bmi_cspk.config`) runs after every step, on top of that rate input.
+    ``soil_surface_water_infiltration__time_integral_of_volume_flux`` is the
+    depth [m] the law has taken into the ground so far per cell (its
+    ``cumulative`` map; 0 everywhere without a law). The config's hydrograph
+    boundary values (``boundaries.west.discharge: {csv: ...}``) are applied by
+    ``cspk run``; a BMI run refuses them (set a number, and change it between
+    updates through the model's ``set_boundary``).
+
 Time
     Seconds (``"s"``), start 0.0. ``update`` takes one stable (CFL) step, never
     past the end time; ``update_until(t)`` sub-steps to land exactly on the
@@ -130,6 +140,7 @@ DISCHARGE_X = "land_surface_water_flowing__x_component_of_z_integral_of_velocity
 DISCHARGE_Y = "land_surface_water_flowing__y_component_of_z_integral_of_velocity"
 RAIN = "atmosphere_rainfall_water__volume_flux"
 INFILTRATION = "land_surface_water_infiltration__volume_flux"
+INFILTRATED = "soil_surface_water_infiltration__time_integral_of_volume_flux"
 BED = "land_surface__elevation"
 MANNING_CUBED = "land_surface_water_flowing__cube_of_manning-formula_n_parameter"
 FORCE_X = "land_surface_water_flowing__x_component_of_body_force_acceleration"
@@ -161,6 +172,7 @@ _VARIABLES = {
     DISCHARGE_Y: _Variable("m2 s-1", output=True, open_only=True),
     RAIN: _Variable("m s-1", output=False, minimum=0.0),
     INFILTRATION: _Variable("m s-1", output=False, minimum=0.0),
+    INFILTRATED: _Variable("m", output=True, settable=False),
     BED: _Variable("m", output=False, open_only=True),
     MANNING_CUBED: _Variable("s3 m-1", output=False, minimum=0.0, maximum=1e57),
     FORCE_X: _Variable("m s-2", output=False),
@@ -228,6 +240,10 @@ class BmiCsphTvd(Bmi):
         """Set up the run described by the YAML ``config_file`` (see
         :mod:`bmi_cspk.config`), or by :data:`DEFAULT_CONFIG` if ``None``."""
         config = load_config(DEFAULT_CONFIG if config_file is None else config_file)
+        for side, values in config.boundary_series.items():
+            name = next(iter(values))
+            raise ValueError(f"boundaries.{side}.{name}: a hydrograph boundary value is applied by cspk run, "
+                             "not through BMI; give a number (and change it between updates)")
         dem = load_domain(config)
         model = build_solver(config, dem)
         n = model.depth.size
@@ -237,6 +253,8 @@ class BmiCsphTvd(Bmi):
         values[VELOCITY_Y] = np.empty(n)
         values[RAIN] = np.zeros(n)
         values[INFILTRATION] = np.zeros(n)
+        law = model.infiltration
+        values[INFILTRATED] = np.zeros(n) if law is None else _flat_view(law.cumulative)
         values[MANNING_CUBED] = _flat_view(model.manning_n) ** 3
         self._model, self._dem, self._values = model, dem, values
         self._source = _flat_view(model.source)

@@ -62,6 +62,19 @@ optional):
     Turbulent (eddy) viscosity nu in m2 s-1, >= 0. Default 0.0.
 ``wind``
     Uniform 10-m wind velocity ``[wx, wy]`` in m s-1. Default: none.
+``infiltration``
+    Infiltration into the ground, per cell (see
+    :mod:`bmi_cspk.core.infiltration`), one of::
+
+        infiltration: {model: constant, rate: 2.8e-6}                  # m/s
+        infiltration: {model: horton, initial_rate: 2e-5, final_rate: 2e-6, decay: 1e-3}
+        infiltration: {model: green_ampt, hydraulic_conductivity: ksat.tif,
+                       suction_head: 0.11, moisture_deficit: 0.3, ponded_head: false}
+
+    Each parameter (m/s, m, 1/s, -) is a number or the path of a raster on
+    the model grid (like ``manning_n``); the law's own rule
+    (:func:`~bmi_cspk.core.infiltration.parse_infiltration`) checks the model,
+    its keys and the values' bounds when the solver is built. Default: none.
 
 Relative paths are resolved against the folder of the configuration file (or
 ``base_dir`` for a mapping). Unknown keys raise :class:`ValueError` naming the
@@ -102,6 +115,7 @@ from bmi_cspk.core.specs import (
     check_keys,
     friction_law,
     parse_boundaries,
+    parse_boundary,
 )
 
 if TYPE_CHECKING:
@@ -117,6 +131,7 @@ __all__ = [
     "build_solver",
     "cell_field",
     "check_keys",
+    "infiltration_law",
     "load_config",
     "load_domain",
 ]
@@ -136,6 +151,7 @@ TOP_LEVEL_KEYS = (
     "coriolis",
     "viscosity",
     "wind",
+    "infiltration",
 )
 GRID_KEYS = ("shape", "spacing", "origin", "elevation")
 INITIAL_KEYS = ("depth", "stage")
@@ -191,6 +207,11 @@ class Config:
     coriolis: float | None = None
     viscosity: float = 0.0
     wind: tuple[float, float] | None = None
+    #: The boundary values given as hydrographs: ``{side: {"discharge"|"depth"|"stage": Hydrograph}}``
+    #: (``boundaries`` holds their values at t = 0); applied by the run driver (:mod:`bmi_cspk.run`).
+    boundary_series: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    #: The infiltration spec: ``model``, options, and each parameter a number or a raster path.
+    infiltration: Mapping[str, Any] | None = None
     extra: Mapping[str, Any] = field(default_factory=dict)
 
 
@@ -308,7 +329,7 @@ def _parse(
     if "initial" in raw:
         options["initial"] = _parse_initial(raw["initial"], folder)
     if "boundaries" in raw:
-        options["boundaries"] = _parse_boundaries(raw["boundaries"])
+        options["boundaries"], options["boundary_series"] = _parse_boundaries(raw["boundaries"], folder)
     if "manning_n" in raw:
         options["manning_n"] = _number_or_path(
             raw["manning_n"], "manning_n", folder, minimum=0.0
@@ -339,6 +360,8 @@ def _parse(
         options["viscosity"] = as_number(raw["viscosity"], "viscosity", minimum=0.0)
     if "wind" in raw:
         options["wind"] = as_pair(raw["wind"], "wind", as_number)
+    if "infiltration" in raw:
+        options["infiltration"] = _parse_infiltration(raw["infiltration"], folder)
 
     extra = {}
     for key, parser in parsers.items():
@@ -386,8 +409,60 @@ def _number_or_path(value: Any, key: str, folder: Path, *, minimum: float) -> fl
     return as_number(value, key, minimum=minimum)
 
 
-def _parse_boundaries(raw: Any) -> dict[str, str | dict[str, float]]:
-    return {side: boundary_spec(*codes) for side, codes in parse_boundaries(raw, "boundaries").items()}
+def _parse_infiltration(raw: Any, folder: Path) -> dict[str, Any]:
+    """The ``infiltration`` mapping with its raster paths resolved; the law's
+    own rule checks the rest when the solver is built (:func:`infiltration_law`)."""
+    if not isinstance(raw, Mapping) or "model" not in raw:
+        raise ValueError(f"infiltration must be a mapping with a 'model' (constant, horton or green_ampt) "
+                         f"and its parameters; got {raw!r}")
+    return {name: as_path(value, f"infiltration.{name}", folder)
+            if isinstance(value, str) and name != "model" else value for name, value in raw.items()}
+
+
+def infiltration_law(config: Config, domain: DEM):
+    """The :class:`~bmi_cspk.core.infiltration.Infiltration` law of ``config``
+    on ``domain`` (raster parameters read with :func:`cell_field`), or None."""
+    from bmi_cspk.core.infiltration import PARAMETER_NAMES, Infiltration
+
+    if config.infiltration is None:
+        return None
+    spec = dict(config.infiltration)
+    for name in PARAMETER_NAMES.get(spec["model"], ()):
+        if isinstance(spec.get(name), Path):
+            spec[name] = cell_field(spec[name], f"infiltration.{name}", domain, minimum=-math.inf)
+    return Infiltration(spec, domain.shape, closed=domain.closed)
+
+
+# The quantity (bmi_cspk.forcing.QUANTITIES) of each boundary value that may be a hydrograph.
+_BOUNDARY_SERIES_QUANTITIES = {"discharge": "unit_discharge", "depth": "depth", "stage": "stage"}
+
+
+def _parse_boundaries(raw: Any, folder: Path) -> tuple[dict, dict]:
+    """The boundary specs of each side (values at t = 0) and the values given
+    as hydrographs (:func:`bmi_cspk.forcing.parse_series`) by side."""
+    from bmi_cspk.forcing import parse_series
+
+    one_spec = (isinstance(raw, Mapping) and raw and set(raw) <= set(_BOUNDARY_SERIES_QUANTITIES)
+                and any(isinstance(value, Mapping) for value in raw.values()))
+    sides = dict.fromkeys(SIDES, raw) if one_spec else raw
+    series = {}
+    if isinstance(sides, Mapping):
+        numbers = {}
+        for side, spec in sides.items():
+            if isinstance(spec, Mapping) and any(isinstance(v, Mapping) for v in spec.values()):
+                key = f"boundaries.{side}" if not one_spec else "boundaries"
+                check_keys(spec, _BOUNDARY_SERIES_QUANTITIES, key)
+                given = {name: parse_series(value, _BOUNDARY_SERIES_QUANTITIES[name], folder, key=f"{key}.{name}")
+                         for name, value in spec.items() if isinstance(value, Mapping)}
+                at_start = {name: value for name, value in spec.items() if name not in given}
+                for extreme in (np.min, np.max):  # the side's rule holds at every point of the series
+                    parse_boundary({**at_start, **{n: float(extreme(h.values)) for n, h in given.items()}}, key)
+                spec = {**at_start, **{name: h.value(0.0) for name, h in given.items()}}
+                series[side] = given
+            numbers[side] = spec
+        sides = numbers
+    specs = {side: boundary_spec(*codes) for side, codes in parse_boundaries(sides, "boundaries").items()}
+    return specs, series
 
 
 def load_domain(config: Config, *, reproject: str | None = None) -> DEM:
@@ -466,7 +541,7 @@ def build_solver(config: Config, domain: DEM | None = None):
         manning_n = cell_field(
             0.0 if config.manning_n is None else config.manning_n, "manning_n", domain, minimum=0.0
         )
-    return CsphTvd(
+    solver = CsphTvd(
         domain.elevation,
         domain.dx,
         domain.dy,
@@ -483,3 +558,5 @@ def build_solver(config: Config, domain: DEM | None = None):
         wind=config.wind,
         viscosity=config.viscosity,
     )
+    solver.infiltration = infiltration_law(config, domain)
+    return solver

@@ -244,7 +244,7 @@ def _colours(n: int) -> list:
 
 def _draw_budget(figure, result: DemoResult, case: DemoCase) -> None:
     budget = result.simulation.budget
-    t, storage, sources, inflow, outflow, error = budget.T
+    t, storage, sources, inflow, outflow, _, _, error = budget.T  # infiltration and external edits: none here
     figure.set_size_inches(8.0, 6.0)
     top, bottom = figure.subplots(2, 1, sharex=True)
     scale = 1e-6

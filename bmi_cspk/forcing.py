@@ -47,11 +47,17 @@ from typing import Any
 import numpy as np
 
 from bmi_cspk.config import as_number, as_path, check_keys
+from bmi_cspk.core.specs import spec_kind
 
-__all__ = ["INTERPOLATIONS", "QUANTITIES", "SERIES_KEYS", "TIME_UNITS", "Hydrograph", "Quantity",
+__all__ = ["INTERPOLATIONS", "QUANTITIES", "SERIES_KEYS", "TIME_TOLERANCE", "TIME_UNITS", "Hydrograph", "Quantity",
            "parse_series", "parse_units", "time_factor", "unit_factor"]
 
 INTERPOLATIONS = ("linear", "step")
+#: Two model times closer than this fraction of the larger (or than this many
+#: seconds near 0) are the same time: ``t + (t1 - t)`` can miss ``t1`` by an
+#: ulp. The one tolerance of every time comparison of the run driver, the
+#: gauges and the forcing.
+TIME_TOLERANCE = 1e-9
 #: Seconds per time unit of a series' time column.
 TIME_UNITS = {"s": 1.0, "sec": 1.0, "min": 60.0, "h": 3600.0, "hr": 3600.0, "d": 86400.0, "day": 86400.0}
 #: The keys of a series spec (see :func:`parse_series`).
@@ -359,14 +365,7 @@ def parse_series(spec: Any, quantity: str, base_dir: Path, key: str = "series") 
     if not isinstance(spec, Mapping):
         return Hydrograph.constant(as_number(spec, key), quantity=quantity, name=key)
     check_keys(spec, SERIES_KEYS, key)
-    kinds = [name for name in ("value", "csv", "times") if name in spec]
-    if len(kinds) != 1:
-        raise ValueError(f"{key} must give exactly one of 'value', 'csv' and 'times' (with 'values'); "
-                         f"got {', '.join(spec) or 'nothing'}")
-    (kind,) = kinds
-    for name in spec:
-        if name not in _SPEC_KEYS_OF[kind]:
-            raise ValueError(f"{key}.{name} does not go with {key}.{kind}")
+    kind = spec_kind(spec, _SPEC_KEYS_OF, key, hint=" (with 'values')")
     if kind == "value":
         return Hydrograph.constant(as_number(spec["value"], f"{key}.value"), quantity=quantity,
                                    units=spec.get("units"), name=key)

@@ -56,6 +56,7 @@ import numpy as np
 from bmi_cspk.config import as_number, as_path, check_keys
 from bmi_cspk.core.sampling import SAMPLING_METHODS, line_discharges, point_stencils, sample_points, sample_stage
 from bmi_cspk.core.solver import CsphTvd
+from bmi_cspk.forcing import TIME_TOLERANCE
 from bmi_cspk.io.raster import DEM, dem_from_array
 
 __all__ = [
@@ -73,8 +74,6 @@ __all__ = [
 
 #: Columns of a gauge or line CSV.
 CSV_COLUMNS = ("name", "x", "y")
-# Sample times closer than this (relative to the interval) count as reached.
-_TIME_TOLERANCE = 1e-9
 
 
 # ------------------------------------------------------------------ geometry
@@ -263,7 +262,7 @@ class _Schedule:
         self._last = None
 
     def _index(self, t: float) -> int:
-        return math.floor(t / self.interval + _TIME_TOLERANCE)
+        return math.floor(t / self.interval + TIME_TOLERANCE)
 
     def next_time(self, t: float) -> float:
         """The next record time after ``t`` (infinite when every step records)."""
@@ -280,6 +279,15 @@ class _Schedule:
 
     def mark(self, t: float) -> None:
         self._last = t
+
+    @property
+    def last(self) -> float:
+        """The time of the last record (NaN before the first)."""
+        return math.nan if self._last is None else self._last
+
+    @last.setter
+    def last(self, t: float) -> None:
+        self._last = None if math.isnan(t) else float(t)
 
 
 def _doubled(a: np.ndarray) -> np.ndarray:
@@ -310,6 +318,25 @@ class _Records:
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self._values[name][:self.count]
+
+    def state(self, prefix: str) -> dict[str, np.ndarray]:
+        """The records as arrays named ``<prefix>time``, ``<prefix><field>`` (copies)."""
+        state = {f"{prefix}time": self.times.copy()}
+        state.update({f"{prefix}{name}": self[name].copy() for name in self._values})
+        return state
+
+    def restore(self, state, prefix: str) -> None:
+        """Replace the records by those of a :meth:`state`."""
+        times = np.asarray(state[f"{prefix}time"], dtype=np.float64)
+        capacity = max(self._times.size, times.size)
+        width = next(iter(self._values.values())).shape[1]
+        self._times = np.empty(capacity)
+        self._times[:times.size] = times
+        for name in self._values:
+            values = np.asarray(state[f"{prefix}{name}"], dtype=np.float64).reshape(times.size, width)
+            self._values[name] = np.empty((capacity, width))
+            self._values[name][:times.size] = values
+        self.count = times.size
 
 
 # ------------------------------------------------------------------- gauges
@@ -388,6 +415,16 @@ class Gauges:
         sample_stage(solver.depth.reshape(-1), solver.bed.reshape(-1), solver.dry_depth, *self._stencil,
                      row["stage"])
         self._schedule.mark(solver.time)
+
+    def state(self, prefix: str = "") -> dict[str, np.ndarray]:
+        """The records so far and the schedule, as arrays named with ``prefix``:
+        what :meth:`restore` needs to go on as if never stopped (a restart file's extras)."""
+        return {**self._records.state(prefix), f"{prefix}last": np.array(self._schedule.last)}
+
+    def restore(self, state, prefix: str = "") -> None:
+        """Go on from a :meth:`state` of gauges with the same points."""
+        self._records.restore(state, prefix)
+        self._schedule.last = float(state[f"{prefix}last"])
 
     @property
     def times(self) -> np.ndarray:
@@ -608,6 +645,23 @@ class DischargeLines:
         row["volume"][:] = self._volume
         self._schedule.mark(solver.time)
         return True
+
+    def state(self, prefix: str = "") -> dict[str, np.ndarray]:
+        """The records, the volumes so far, the last step's discharge, the step
+        count and the schedule, as arrays named with ``prefix`` (see :meth:`restore`)."""
+        return {**self._records.state(prefix), f"{prefix}last": np.array(self._schedule.last),
+                f"{prefix}volume_so_far": self._volume.copy(), f"{prefix}last_discharge": self._discharge.copy(),
+                f"{prefix}steps": np.array(-1 if self._steps is None else self._steps)}
+
+    def restore(self, state, prefix: str = "") -> None:
+        """Go on from a :meth:`state` of lines with the same geometry: the next
+        :meth:`update` counts the solver's next step."""
+        self._records.restore(state, prefix)
+        self._schedule.last = float(state[f"{prefix}last"])
+        self._volume[...] = state[f"{prefix}volume_so_far"]
+        self._discharge[...] = state[f"{prefix}last_discharge"]
+        steps = int(state[f"{prefix}steps"])
+        self._steps = None if steps < 0 else steps
 
     @property
     def volume(self) -> np.ndarray:

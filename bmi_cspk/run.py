@@ -110,10 +110,15 @@ from bmi_cspk.config import (
     load_domain,
 )
 from bmi_cspk.core.solver import CsphTvd, landing_step, read_checkpoint_extra
+from bmi_cspk.core.specs import spec_kind
+from bmi_cspk.forcing import TIME_TOLERANCE, unit_factor
+from bmi_cspk.gauges import GAUGE_OUTPUT_KEYS, GaugeOutputSpec, build_gauge_outputs, parse_gauge_output
 from bmi_cspk.io import DEM, FloodMaps, NetCDFWriter, write_geotiff
 from bmi_cspk.io.atomic import replaced_atomically
 from bmi_cspk.io.maps import MAPS
+from bmi_cspk.io.rain import RAIN_SERIES_KINDS, RainSeries, parse_rain_series
 from bmi_cspk.parallel.launch import mpi_world_size
+from bmi_cspk.sources import PointSources, parse_sources
 
 __all__ = [
     "EXTRA_KEYS",
@@ -133,27 +138,32 @@ __all__ = [
     "run_config",
 ]
 
-#: Factors from the accepted rain units to m/s.
-RAIN_UNITS = {"m/s": 1.0, "mm/s": 1.0e-3, "mm/h": 1.0e-3 / 3600.0}
 RAIN_INTERPOLATIONS = ("step", "linear")
-RAIN_KEYS = ("rate", "raster", "times", "rates", "units", "interpolation")
-OUTPUT_KEYS = ("path", "interval", "maps", "wet_threshold", "checkpoint")
+#: The forms of the ``rain`` key and the keys that go with each.
+RAIN_KINDS = {
+    "rate": ("units",),
+    "raster": ("units",),
+    "times": ("rates", "units", "interpolation"),
+    **RAIN_SERIES_KINDS,
+}
+RAIN_KEYS = ("rate", "raster", "times", "rates", "netcdf", "geotiffs", "units", "interpolation", "variable",
+             "reference_time", "end", "crs", "resampling")
+OUTPUT_KEYS = ("path", "interval", "maps", "wet_threshold", "checkpoint", *GAUGE_OUTPUT_KEYS)
 CHECKPOINT_KEYS = ("interval", "keep")
 #: Columns of the volume budget (``Simulation.budget``, ``*_budget.csv``), all m3 but the last.
 BUDGET_COLUMNS = ("time_s", "storage_m3", "sources_m3", "boundary_inflow_m3",
-                  "boundary_outflow_m3", "closure_error")
+                  "boundary_outflow_m3", "infiltration_m3", "external_edits_m3", "closure_error")
+#: The maps ``output.maps`` may name: the flood maps and the cumulative infiltration depth.
+RUN_MAPS = {**MAPS, "infiltration": "cumulative infiltration depth [m]"}
 #: The most records (NetCDF time steps, budget rows) a run may take: each one writes every output.
 MAX_RECORDS = 100_000
-# Two times closer than this fraction of the larger (or than this many seconds
-# near 0) are the same time: s.time + (t - s.time) can miss t by an ulp.
-_TIME_TOLERANCE = 1e-9
 # The progress bar's postfix (which costs a volume sum) is refreshed at most this often [s].
 _PROGRESS_REFRESH = 0.25
 
 
 
 def _reached(now: float, target: float) -> bool:
-    return target - now <= _TIME_TOLERANCE * max(1.0, abs(target))
+    return target - now <= TIME_TOLERANCE * max(1.0, abs(target))
 
 
 # ---------------------------------------------------------------- config extras
@@ -176,11 +186,11 @@ class RainSpec:
     def rate(self, t: float) -> float:
         """The rate factor at time ``t`` [s]."""
         times = self.times
-        if t < times[0] - _TIME_TOLERANCE * max(1.0, abs(times[0])):
+        if t < times[0] - TIME_TOLERANCE * max(1.0, abs(times[0])):
             return 0.0
         if self.interpolation == "linear":
             return float(np.interp(t, times, self.rates))
-        index = int(np.searchsorted(times, t + _TIME_TOLERANCE * max(1.0, abs(t)), "right")) - 1
+        index = int(np.searchsorted(times, t + TIME_TOLERANCE * max(1.0, abs(t)), "right")) - 1
         return self.rates[index]
 
     def next_change(self, t: float) -> float:
@@ -191,31 +201,40 @@ class RainSpec:
         return math.inf
 
 
-def parse_rain(value: Any, key: str, base_dir: Path) -> RainSpec:
-    """Parse the ``rain`` key (see the module docstring) into a :class:`RainSpec`."""
+@dataclass(frozen=True)
+class RainSeriesSpec:
+    """A rain ``netcdf`` or ``geotiffs`` series as the config gives it; read
+    onto the model grid by :meth:`build` (:func:`bmi_cspk.io.rain.parse_rain_series`)."""
+
+    spec: Mapping[str, Any]
+    base_dir: Path
+    key: str = "rain"
+
+    def build(self, domain: DEM) -> RainSeries:
+        """The :class:`~bmi_cspk.io.rain.RainSeries` regridded onto ``domain``."""
+        return parse_rain_series(dict(self.spec), domain, self.base_dir, self.key)
+
+
+def parse_rain(value: Any, key: str, base_dir: Path) -> RainSpec | RainSeriesSpec:
+    """Parse the ``rain`` key (see the module docstring): a :class:`RainSpec`,
+    or a :class:`RainSeriesSpec` for the raster time series. Exactly one form
+    (:data:`RAIN_KINDS`), then its units (any rain-rate unit of
+    :func:`bmi_cspk.forcing.unit_factor`)."""
     if isinstance(value, (str, Path)):
         return RainSpec((0.0,), (1.0,), raster=as_path(value, key, base_dir))
     if not isinstance(value, Mapping):
         return RainSpec((0.0,), (as_number(value, key, minimum=0.0),))
     check_keys(value, RAIN_KEYS, key)
-    kinds = [name for name in ("rate", "raster", "times") if name in value]
-    if len(kinds) != 1:
-        raise ValueError(f"{key} must give exactly one of 'rate', 'raster' and 'times' "
-                         f"(with 'rates'); got {', '.join(value) or 'nothing'}")
-    units = value.get("units", "m/s")
-    if units not in RAIN_UNITS:
-        raise ValueError(f"{key}.units must be one of {', '.join(RAIN_UNITS)}; got {units!r}")
-    factor = RAIN_UNITS[units]
-    (kind,) = kinds
-    if kind != "times":
-        for name in ("rates", "interpolation"):
-            if name in value:
-                raise ValueError(f"{key}.{name} goes with {key}.times, not with {key}.{kind}")
-        if kind == "raster":
-            return RainSpec((0.0,), (factor,), raster=as_path(value["raster"], f"{key}.raster",
-                                                              base_dir))
+    kind = spec_kind(value, RAIN_KINDS, key, hint=" (with 'rates')")
+    if kind in RAIN_SERIES_KINDS:
+        if kind == "netcdf":  # a missing file is named now, before the grid is read
+            as_path(value["netcdf"], f"{key}.netcdf", base_dir)
+        return RainSeriesSpec(dict(value), base_dir, key)
+    factor = unit_factor(value.get("units", "m/s"), "rate", f"{key}.units")
+    if kind == "raster":
+        return RainSpec((0.0,), (factor,), raster=as_path(value["raster"], f"{key}.raster", base_dir))
+    if kind == "rate":
         return RainSpec((0.0,), (factor * as_number(value["rate"], f"{key}.rate", minimum=0.0),))
-
     if "rates" not in value:
         raise ValueError(f"{key}.times needs {key}.rates, one rate per time")
     times, rates = (_number_list(value[name], f"{key}.{name}") for name in ("times", "rates"))
@@ -253,14 +272,17 @@ class CheckpointSpec:
 @dataclass(frozen=True)
 class OutputSpec:
     """Outputs of a run: NetCDF ``path`` and record ``interval`` [s] (None:
-    the defaults of :func:`run_config`), the flood ``maps`` to write, the
-    ``wet_threshold`` [m] of the arrival time and the ``checkpoint`` files."""
+    the defaults of :func:`run_config`), the ``maps`` to write (None: the
+    flood maps, and the infiltration map of a run with infiltration), the
+    ``wet_threshold`` [m] of the arrival time, the ``checkpoint`` files and
+    the ``gauges`` and discharge lines."""
 
     path: Path | None = None
     interval: float | None = None
-    maps: tuple[str, ...] = tuple(MAPS)
+    maps: tuple[str, ...] | None = None
     wet_threshold: float = 0.01
     checkpoint: CheckpointSpec | None = None
+    gauges: GaugeOutputSpec = GaugeOutputSpec()
 
 
 def parse_output(value: Any, key: str, base_dir: Path) -> OutputSpec:
@@ -280,17 +302,20 @@ def parse_output(value: Any, key: str, base_dir: Path) -> OutputSpec:
         maps = value["maps"]
         if not isinstance(maps, (list, tuple)):
             raise ValueError(f"{key}.maps must be a list of map names from "
-                             f"{', '.join(MAPS)}; got {maps!r}")
+                             f"{', '.join(RUN_MAPS)}; got {maps!r}")
         for name in maps:
-            if name not in MAPS:
+            if name not in RUN_MAPS:
                 raise ValueError(f"{key}.maps: unknown map {name!r}; choose from "
-                                 f"{', '.join(MAPS)}")
+                                 f"{', '.join(RUN_MAPS)}")
         spec["maps"] = tuple(dict.fromkeys(maps))
     if "wet_threshold" in value:
         spec["wet_threshold"] = as_number(value["wet_threshold"], f"{key}.wet_threshold",
                                           minimum=0.0)
     if "checkpoint" in value:
         spec["checkpoint"] = _parse_checkpoint(value["checkpoint"], f"{key}.checkpoint")
+    gauges = {name: item for name, item in value.items() if name in GAUGE_OUTPUT_KEYS}
+    if gauges:
+        spec["gauges"] = parse_gauge_output(gauges, key, base_dir)
     return OutputSpec(**spec)
 
 
@@ -315,6 +340,7 @@ def parse_reproject(value: Any, key: str, base_dir: Path) -> str | None:
 #: The keys ``cspk run`` adds to :func:`bmi_cspk.config.load_config`.
 EXTRA_KEYS: Mapping[str, Callable[[Any, str, Path], Any]] = {
     "rain": parse_rain,
+    "sources": parse_sources,
     "output": parse_output,
     "reproject": parse_reproject,
 }
@@ -327,7 +353,7 @@ def record_times(end_time: float, interval: float) -> list[float]:
     Raises a ValueError naming ``output.interval`` when they would be more
     than :data:`MAX_RECORDS` (an interval of 1e-9 s would make billions).
     """
-    count = end_time / interval * (1.0 + _TIME_TOLERANCE)
+    count = end_time / interval * (1.0 + TIME_TOLERANCE)
     if not count < MAX_RECORDS + 1:  # at most MAX_RECORDS after t = 0; also refuses inf and NaN
         raise ValueError(f"output.interval {interval:g} s makes {count:.3g} records up to end_time "
                          f"{end_time:g} s, more than the {MAX_RECORDS} allowed; choose an interval of "
@@ -340,35 +366,87 @@ def record_times(end_time: float, interval: float) -> list[float]:
 
 
 class _RainForcing:
-    """Writes a :class:`RainSpec` into a solver's ``source`` before each step."""
+    """Writes a :class:`RainSpec` into a source field before each step."""
 
-    def __init__(self, spec: RainSpec, domain: DEM):
+    def __init__(self, spec: RainSpec, domain: DEM, solver):
         self.spec = spec
-        if spec.raster is None:
-            self.pattern = np.where(domain.closed, 0.0, 1.0)
-        else:
-            self.pattern = cell_field(spec.raster, "rain", domain, minimum=0.0)
+        pattern = None
+        if not hasattr(solver, "gather") or solver.comm.rank == solver.root:
+            pattern = (np.where(domain.closed, 0.0, 1.0) if spec.raster is None
+                       else cell_field(spec.raster, "rain", domain, minimum=0.0))
+        self.pattern = solver.scatter(pattern) if hasattr(solver, "gather") else pattern
         self._applied = None
 
     def next_change(self, t: float) -> float:
         return self.spec.next_change(t)
 
-    def apply(self, solver, limit: float, cfl_known: bool) -> None:
-        """Set the source for the next step, which is at most ``limit`` long.
-
-        A linear series is sampled at the middle of the step: its length is
-        what ``step(until=...)`` makes of the stable step (``landing_step``),
-        the stable step being the previous step's when that one was a free CFL
-        step (``cfl_known``), else the solver's stable step now.
-        """
+    def apply(self, solver, out: np.ndarray, limit: float, forecast: Callable[[], float]) -> None:
+        """Set ``out`` to the rain of the next step, which is at most ``limit``
+        long; a linear series is sampled at the middle of the step, whose
+        length is what ``step(until=...)`` makes of ``forecast()``, the
+        forecast of the stable step (``landing_step``)."""
         moment = solver.time
         if self.spec.interpolation == "linear":
-            predicted = solver.last_dt if cfl_known else solver.stable_dt()
-            moment += 0.5 * landing_step(predicted, limit)
+            moment += 0.5 * landing_step(forecast(), limit)
         rate = self.spec.rate(moment)
         if rate != self._applied:
-            np.multiply(self.pattern, rate, out=solver.source)
+            np.multiply(self.pattern, rate, out=out)
             self._applied = rate
+
+
+class _RainSeriesForcing:
+    """Writes a :class:`~bmi_cspk.io.rain.RainSeries` frame into a source field
+    before each step; steps never straddle a frame change (``next_change``).
+
+    Every rank of a decomposed run holds the series (its frame times); the
+    root rank regrids each frame and scatters it to the tiles.
+    """
+
+    def __init__(self, series: RainSeries, solver):
+        self.series = series
+        self.tiled = hasattr(solver, "gather")
+        self._whole = np.zeros(series.shape) if self.tiled else None
+        self._frame = None
+
+    def next_change(self, t: float) -> float:
+        return self.series.next_change(t)
+
+    def apply(self, solver, out: np.ndarray, limit: float, forecast: Callable[[], float]) -> None:
+        frame = self.series.frame_index(solver.time)
+        if frame == self._frame:
+            return
+        if self.tiled:
+            root = solver.comm.rank == solver.root
+            if root:
+                self.series.rate_at(solver.time, self._whole)
+            np.copyto(out, solver.scatter(self._whole if root else None))
+        else:
+            self.series.rate_at(solver.time, out)
+        self._frame = frame
+
+
+class _BoundarySeries:
+    """Sets the hydrograph values of the boundaries (``boundaries.<side>.<key>``
+    given as a series) with ``set_boundary`` before each step: each value is
+    the series' mean over the step (for a linear series within one piece, its
+    value at the step's middle)."""
+
+    def __init__(self, boundaries: Mapping[str, Any], series: Mapping[str, Mapping[str, Any]]):
+        self.boundaries = {side: dict(boundaries[side]) for side in series}
+        self.series = series
+
+    def next_change(self, t: float) -> float:
+        return min((h.next_change(t) for values in self.series.values() for h in values.values()),
+                   default=math.inf)
+
+    def apply(self, solver, t0: float, t1: float) -> None:
+        for side, values in self.series.items():
+            spec = self.boundaries[side]
+            for name, hydrograph in values.items():
+                mean = hydrograph.mean(t0, t1)
+                # a mean of values >= 0 may come out an ulp below 0 (a difference of integrals)
+                spec[name] = mean if name == "stage" else max(mean, 0.0)
+            solver.set_boundary(side, spec)
 
 
 @dataclass
@@ -405,7 +483,7 @@ class RunSummary:
         """The summary as text lines."""
         budget = self.mass_balance
         expected = (budget["initial"] + budget["sources"] + budget["boundary_inflow"]
-                    - budget["boundary_outflow"])
+                    - budget["boundary_outflow"] - budget["infiltration"] + budget["external_edits"])
         ny, nx = self.shape
         lines = [
             f"  grid            {nx} x {ny} cells of {self.dx:g} x {self.dy:g} m "
@@ -414,7 +492,9 @@ class RunSummary:
             f"(dt {self.dt_range[0]:.3g} .. {self.dt_range[1]:.3g} s)",
             f"  volume budget   initial {budget['initial']:.6g} + sources {budget['sources']:.6g}"
             f" + inflow {budget['boundary_inflow']:.6g} - outflow "
-            f"{budget['boundary_outflow']:.6g} = {expected:.6g} m3",
+            f"{budget['boundary_outflow']:.6g} - infiltration {budget['infiltration']:.6g}"
+            + (f" + external edits {budget['external_edits']:.6g}" if budget["external_edits"] else "")
+            + f" = {expected:.6g} m3",
             f"                  stored {budget['storage']:.6g} m3, relative closure error "
             f"{budget['closure_error']:.1e}",
             f"  max depth       {self.max_depth:.3f} m at x = {self.max_depth_at[0]:.1f}, "
@@ -450,17 +530,35 @@ class Simulation:
     """
 
     def __init__(self, solver, domain: DEM, *, end_time: float, interval: float,
-                 rain: RainSpec | None = None, wet_threshold: float = 0.01):
+                 rain: RainSpec | RainSeries | None = None, wet_threshold: float = 0.01,
+                 gauges=None, lines=None, sources: PointSources | None = None,
+                 boundaries: Mapping[str, Any] | None = None,
+                 boundary_series: Mapping[str, Mapping[str, Any]] | None = None):
         self.solver = solver
         self.domain = domain
         self.end_time = float(end_time)
         self.output_times = record_times(self.end_time, interval)
         self.tiled = hasattr(solver, "gather")
         self.is_root = not self.tiled or solver.comm.rank == solver.root
-        self.rain = None if rain is None else _RainForcing(rain, domain)
-        if self.rain is not None and self.tiled:
-            self.rain.pattern = solver.scatter(self.rain.pattern if self.is_root else None)
+        if self.tiled and (gauges is not None or lines is not None or sources is not None):
+            raise ValueError("gauges, discharge lines and point sources need a serial solver, not a tile")
+        if rain is None:
+            self.rain = None
+        elif isinstance(rain, RainSeries):
+            self.rain = _RainSeriesForcing(rain, solver)
+        else:
+            self.rain = _RainForcing(rain, domain, solver)
+        #: The gauges and discharge lines (:mod:`bmi_cspk.gauges`) updated after every step, or None.
+        self.gauges, self.lines = gauges, lines
+        #: The point sources and sinks (:class:`bmi_cspk.sources.PointSources`), or None.
+        self.sources = sources
+        self.boundary_series = (_BoundarySeries(boundaries, boundary_series) if boundary_series else None)
+        # point sources and hydrograph boundaries take their mean over the step: its end is set first
+        self._exact_steps = sources is not None or self.boundary_series is not None
+        # with point sources the rain goes to a field of its own, the source being rain plus points
+        self._rain_field = np.zeros(solver.shape) if sources is not None and self.rain is not None else None
         self.maps = FloodMaps(solver.shape, solver.closed, wet_threshold=wet_threshold)
+        self._limit_functions = self._limits()
         self._budget_rows: list[list[float]] = []
         # the budget CSV so far, each row formatted once (the file is rewritten at every record)
         self._budget_csv = bytearray(",".join(BUDGET_COLUMNS).encode() + b"\n")
@@ -493,7 +591,7 @@ class Simulation:
     def _record(self, t: float, outputs, on_output) -> None:
         mb = self.solver.mass_balance
         row = [t, mb["storage"], mb["sources"], mb["boundary_inflow"], mb["boundary_outflow"],
-               mb["closure_error"]]
+               mb["infiltration"], mb["external_edits"], mb["closure_error"]]
         self._budget_rows.append(row)
         if outputs is not None:
             outputs.write(t)
@@ -507,19 +605,58 @@ class Simulation:
         self.stopped_by = int(self.solver._global_max(float(stop())))
         return self.stopped_by > 0
 
+    def _limits(self):
+        """What caps the steps: record times of gauges and lines, changes of the forcing."""
+        limits = [self.rain, self.sources, self.boundary_series]
+        limits = [item.next_change for item in limits if item is not None]
+        return limits + [item.next_time for item in (self.gauges, self.lines) if item is not None]
+
+    def _landing_time(self, stop: float) -> float:
+        """The end of the next step, no later than ``stop``: where ``step(until=...)``
+        lands with the solver's stable step now (``landing_step``), moved down
+        by ulps if ``t + tau`` rounds up past the stable step, so that the step
+        taken is exactly ``[t, returned time]``."""
+        s = self.solver
+        t, stable = s.time, s.stable_dt()
+        tau = landing_step(stable, stop - t)
+        if tau == stop - t:
+            return stop
+        end = t + tau
+        while end - t > stable:
+            end = math.nextafter(end, t)
+        return end
+
     def _step(self, target: float) -> None:
         s = self.solver
-        stop = target
+        t = s.time
+        stop = min([target, *(limit(t) for limit in self._limit_functions)])
+        until = self._landing_time(stop) if self._exact_steps else stop
         if self.rain is not None:
-            stop = min(stop, self.rain.next_change(s.time))
-            self.rain.apply(s, stop - s.time, self._cfl_known)
-        limit = stop - s.time
-        dt = s.step(until=stop)
+            if self._exact_steps:
+                forecast = lambda: until - t  # noqa: E731 - the step is known
+            else:
+                forecast = (lambda: s.last_dt) if self._cfl_known else s.stable_dt
+            out = s.source if self._rain_field is None else self._rain_field
+            self.rain.apply(s, out, until - t, forecast)
+        if self.sources is not None:
+            self.sources.apply(s.source, t, until, self._rain_field)
+        if self.boundary_series is not None:
+            self.boundary_series.apply(s, t, until)
+        limit = until - t
+        dt = s.step(until=until)
         # a step shorter than its limit took the CFL step, a forecast of the next one
         self._cfl_known = dt < limit
         self._dt_range = [min(self._dt_range[0], dt), max(self._dt_range[1], dt)]
         u, v = self.velocity()
         self.maps.update(s.time, s.depth, u, v)
+        self._observe(u, v)
+
+    def _observe(self, u, v) -> None:
+        """Update the gauges and discharge lines after a step (or at the start)."""
+        if self.gauges is not None:
+            self.gauges.update(self.solver, velocity=(u, v))
+        if self.lines is not None:
+            self.lines.update(self.solver)
 
     def run(self, *, outputs: RunOutputs | None = None, progress: bool | None = None,
             on_output: Callable[[Simulation, float], None] | None = None,
@@ -545,6 +682,7 @@ class Simulation:
         if not self._budget_rows:
             u, v = self.velocity()
             self.maps.update(s.time, s.depth, u, v)
+            self._observe(u, v)
             self._record(self.output_times[0], outputs, on_output)
         disable = {True: False, None: None, False: True}[progress]  # None: only on a terminal
         disable = disable if self.is_root else True
@@ -606,6 +744,9 @@ class Simulation:
             "record_times": np.array(self.output_times[:len(self._budget_rows)]),
             "run": np.array([*self._dt_range, float(self._cfl_known)]),
         })
+        for prefix, series in (("gauges.", self.gauges), ("lines.", self.lines)):
+            if series is not None:
+                extra.update(series.state(prefix))
         return extra
 
     def restore(self, extra: Mapping[str, np.ndarray] | None) -> None:
@@ -626,6 +767,18 @@ class Simulation:
             raise error(f"the checkpoint's record times ({done} from {times[0]:g} to {times[-1]:g} s) "
                         "are not this config's (output.interval and end_time must give the same "
                         "records up to the checkpoint)")
+        if small["budget_rows"].shape[1:] != (len(BUDGET_COLUMNS),):
+            raise error(f"the checkpoint's budget has {small['budget_rows'].shape[1]} columns, this version's "
+                        f"{len(BUDGET_COLUMNS)} ({', '.join(BUDGET_COLUMNS)}): resume with the version that "
+                        "wrote it")
+        for prefix, series, key in (("gauges.", self.gauges, "output.gauges"),
+                                    ("lines.", self.lines, "output.discharge_lines")):
+            if series is None:
+                continue
+            if f"{prefix}time" not in small:
+                raise error(f"{key}: the checkpoint holds no {key.split('.')[1].replace('_', ' ')} records "
+                            "(its run had none); resume with the config it was written with")
+            series.restore(small, prefix)
         self._budget_rows = [list(row) for row in small["budget_rows"]]
         dt_min, dt_max, cfl_known = (float(v) for v in small["run"])
         self._dt_range = [dt_min, dt_max]
@@ -649,13 +802,18 @@ class Simulation:
         """Write the flood maps ``names`` as ``<directory>/<prefix><name>.tif``,
         each replaced whole (written beside, then renamed) and tagged
         ``time_s``: ``time`` [s], by default that of the maps' last update."""
-        maps = [self.whole(getattr(self.maps, name)) for name in names]
+        maps = [self.whole(self._map(name)) for name in names]
         if not self.is_root:
             return []
         tags = {"time_s": repr(self.maps.time if time is None else float(time))}
         return [write_geotiff(directory / f"{prefix}{name}.tif", array, self.domain,
-                              description=MAPS[name], tags=tags)
+                              description=RUN_MAPS[name], tags=tags)
                 for name, array in zip(names, maps)]
+
+    def _map(self, name: str) -> np.ndarray:
+        if name == "infiltration":
+            return self.solver.infiltration.cumulative
+        return getattr(self.maps, name)
 
     def write_budget(self, path: Path) -> Path:
         """Write the volume budget of each record as CSV, replacing ``path``
@@ -738,8 +896,10 @@ class RunOutputs:
     """The files of a run, all brought up to date at every record by :meth:`write`.
 
     ``<nc_path>`` (the NetCDF, see :class:`~bmi_cspk.io.NetCDFWriter`) gets
-    the record appended; the flood maps ``<stem>_<name>.tif`` (tagged with
-    their time) and ``<stem>_budget.csv`` are rewritten, each replaced whole.
+    the record appended; the maps ``<stem>_<name>.tif`` (tagged with their
+    time), ``<stem>_budget.csv`` and the gauge and discharge-line series
+    (``<stem>_gauges.csv``, ``<stem>_gauges.nc``, ``<stem>_lines.csv``,
+    ``<stem>_lines.nc``: all records so far) are rewritten, each replaced whole.
     A run ended at any moment, even by SIGKILL, so leaves whole files that
     hold a record reached. Collective under MPI (only the root rank writes);
     use as a context manager or call :meth:`close`.
@@ -752,6 +912,8 @@ class RunOutputs:
         self.nc_path = Path(nc_path)
         self.prefix = f"{self.nc_path.stem}_"
         self.budget_path = self.nc_path.parent / f"{self.prefix}budget.csv"
+        self.series = [(name, series) for name, series in (("gauges", simulation.gauges),
+                                                          ("lines", simulation.lines)) if series is not None]
         self._netcdf = None
         if simulation.is_root:
             self.nc_path.parent.mkdir(parents=True, exist_ok=True)
@@ -761,7 +923,9 @@ class RunOutputs:
     def paths(self) -> list[Path]:
         """Every file written: the NetCDF, the maps, the budget."""
         maps = [self.nc_path.parent / f"{self.prefix}{name}.tif" for name in self.map_names]
-        return [self.nc_path, *maps, self.budget_path]
+        series = [self.nc_path.parent / f"{self.prefix}{name}.{suffix}" for name, _ in self.series
+                  for suffix in ("csv", "nc")]
+        return [self.nc_path, *maps, self.budget_path, *series]
 
     def write(self, t: float) -> None:
         """Write every output for the record at ``t`` [s] (the simulation's
@@ -774,6 +938,10 @@ class RunOutputs:
         sim.write_maps(self.nc_path.parent, self.prefix, self.map_names, time=t)
         if sim.is_root:
             sim.write_budget(self.budget_path)
+            for name, series in self.series:
+                for suffix, write in (("csv", series.to_csv), ("nc", series.to_netcdf)):
+                    with replaced_atomically(self.nc_path.parent / f"{self.prefix}{name}.{suffix}") as partial:
+                        write(partial)
 
     def keep_records(self, previous: Path, count: int) -> None:
         """Copy the first ``count`` records of the NetCDF file ``previous``
@@ -929,8 +1097,32 @@ def _run(config, domain, solver, extra, *, resumed, progress, on_output, stop):
     its restart file, on the root rank), and write the outputs."""
     output = config.extra.get("output", OutputSpec())
     nc_path = output.path or config.base_dir / f"{config.source.stem}.nc"
+    tiled = hasattr(solver, "gather")
+    error = ValueError
+    if tiled:
+        from bmi_cspk.parallel.solver import CollectiveValueError as error
+    maps = output.maps
+    if maps is None:
+        maps = tuple(MAPS) + (("infiltration",) if solver.infiltration is not None else ())
+    elif "infiltration" in maps and solver.infiltration is None:
+        raise error("output.maps: the infiltration map needs an infiltration law (the infiltration key)")
+    rain = config.extra.get("rain")
+    if isinstance(rain, RainSeriesSpec):
+        rain = rain.build(domain)
+    gauges = lines = sources = None
+    wanted = [key for key, given in (("output.gauges", output.gauges.gauges),
+                                     ("output.discharge_lines", output.gauges.discharge_lines),
+                                     ("sources", config.extra.get("sources"))) if given]
+    if tiled and wanted:
+        raise error(f"{', '.join(wanted)}: not supported under mpiexec yet; run serially")
+    if not tiled:
+        gauges, lines = build_gauge_outputs(output.gauges, domain)
+        if "sources" in config.extra:
+            sources = PointSources(config.extra["sources"], domain)
     simulation = Simulation(solver, domain, end_time=config.end_time, interval=_record_interval(config),
-                            rain=config.extra.get("rain"), wet_threshold=output.wet_threshold)
+                            rain=rain, wet_threshold=output.wet_threshold, gauges=gauges, lines=lines,
+                            sources=sources, boundaries=config.boundaries,
+                            boundary_series=config.boundary_series)
     if resumed:
         simulation.restore(extra)
     records = len(simulation.budget)
@@ -951,7 +1143,7 @@ def _run(config, domain, solver, extra, *, resumed, progress, on_output, stop):
         if source == nc_path:
             os.replace(nc_path, previous)
     config_text = config.source.read_text(encoding="utf-8") if simulation.is_root else None
-    with RunOutputs(simulation, nc_path, output.maps, config_text=config_text) as outputs:
+    with RunOutputs(simulation, nc_path, maps, config_text=config_text) as outputs:
         if previous is not None:
             outputs.keep_records(previous, records)
             previous.unlink()

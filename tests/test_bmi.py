@@ -29,6 +29,7 @@ HU = "land_surface_water_flowing__x_component_of_z_integral_of_velocity"
 HV = "land_surface_water_flowing__y_component_of_z_integral_of_velocity"
 RAIN = "atmosphere_rainfall_water__volume_flux"
 INFILTRATION = "land_surface_water_infiltration__volume_flux"
+INFILTRATED = "soil_surface_water_infiltration__time_integral_of_volume_flux"
 BED = "land_surface__elevation"
 MANNING = "land_surface_water_flowing__cube_of_manning-formula_n_parameter"
 FX = "land_surface_water_flowing__x_component_of_body_force_acceleration"
@@ -44,6 +45,7 @@ INTENDED_UNITS = {
     V: "meter/second",
     HU: "meter^2/second",
     HV: "meter^2/second",
+    INFILTRATED: "meter",
     RAIN: "meter/second",
     INFILTRATION: "meter/second",
     BED: "meter",
@@ -148,11 +150,11 @@ def test_bmi_tester_passes_every_stage_with_units_checked(tmp_path):
 
 def test_variable_lists():
     model = BmiCsphTvd()
-    outputs = (DEPTH, STAGE, U, V, HU, HV)
+    outputs = (DEPTH, STAGE, U, V, HU, HV, INFILTRATED)
     inputs = (RAIN, INFILTRATION, BED, MANNING, FX, FY, TAU_X, TAU_Y)
     assert model.get_output_var_names() == outputs
     assert model.get_input_var_names() == inputs
-    assert (model.get_output_item_count(), model.get_input_item_count()) == (6, 8)
+    assert (model.get_output_item_count(), model.get_input_item_count()) == (7, 8)
 
 
 def test_units_parse_to_the_intended_dimensions():

@@ -73,7 +73,8 @@ def test_demo_quick_writes_outputs_and_conserves_volume(tmp_path, capsys):
 
     budget = _budget(tmp_path / "demo_budget.csv")
     np.testing.assert_allclose(budget[:, 0], times)
-    stored, sources, inflow, outflow, closure = budget[:, 1:].T
+    stored, sources, inflow, outflow, infiltration, external, closure = budget[:, 1:].T
+    assert (infiltration == 0.0).all() and (external == 0.0).all()
     np.testing.assert_allclose(stored + outflow - inflow - sources, volume0, rtol=1e-12)
     assert closure.max() < 1e-13
     with rasterio.open(tmp_path / "demo_max_depth.tif") as ds:
@@ -186,8 +187,8 @@ BAD_CONFIGS = {
                            "unknown key 'rain.rat'; allowed keys in rain: rate, raster"),
     "bad courant": ("grid: {shape: [4, 4]}\nend_time: 1.0\ncourant: 2\n",
                     "courant must be in (0, 1); got 2.0"),
-    "bad rain units": ("grid: {shape: [4, 4]}\nend_time: 1.0\nrain: {rate: 5, units: mm/hr}\n",
-                       "rain.units must be one of m/s, mm/s, mm/h; got 'mm/hr'"),
+    "bad rain units": ("grid: {shape: [4, 4]}\nend_time: 1.0\nrain: {rate: 5, units: mm}\n",
+                       "rain.units: 'mm' is not a unit of rate (m/s); use e.g. m/s, mm/h"),
     "negative rain": ("grid: {shape: [4, 4]}\nend_time: 1.0\nrain: -1.0e-5\n",
                       "rain must be in [0, inf]; got -1e-05"),
     "unsorted series": ("grid: {shape: [4, 4]}\nend_time: 1.0\n"

@@ -241,7 +241,7 @@ def test_paths_resolve_against_the_config_folder(tmp_path, monkeypatch):
 def test_extra_keys_by_name_are_kept_raw():
     config = load_config({"grid": GRID, "output": {"every": 60}}, extra_keys=("output", "rain"))
     assert config.extra == {"output": {"every": 60}}
-    with pytest.raises(ValueError, match=r"unknown key 'reproject'; allowed keys: .*wind, output, rain"):
+    with pytest.raises(ValueError, match=r"unknown key 'reproject'; allowed keys: .*wind, infiltration, output, rain"):
         load_config({"grid": GRID, "reproject": "utm"}, extra_keys=("output", "rain"))
 
 

@@ -271,7 +271,7 @@ def test_parse_rain_series_spec(dem, tmp_path):
         parse_rain_series({**spec, "rate": 3}, dem, tmp_path)
     with pytest.raises(ValueError, match="rain.resampling"):
         parse_rain_series({**spec, "resampling": "nearest"}, dem, tmp_path)
-    with pytest.raises(ValueError, match="rain.variable goes with rain.netcdf"):
+    with pytest.raises(ValueError, match=r"rain.variable does not go with rain.geotiffs \(it goes with rain.netcdf\)"):
         parse_rain_series({**spec, "variable": "rr"}, dem, tmp_path)
     with pytest.raises(FileNotFoundError, match=r"rain.geotiffs\[1\].path.*nothere.tif"):
         parse_rain_series({**spec, "geotiffs": [[0, "rain_0.tif"], [300, "nothere.tif"]]}, dem, tmp_path)

@@ -41,6 +41,7 @@ __all__ = [
     "friction_law",
     "parse_boundaries",
     "parse_boundary",
+    "spec_kind",
 ]
 
 #: The value keys a boundary mapping may combine, and the combinations allowed:
@@ -86,6 +87,36 @@ def as_number(value, key: str, *, minimum: float = -math.inf, maximum: float = m
         bounds = f"({minimum:g}, {maximum:g})" if strict else f"[{minimum:g}, {maximum:g}]"
         raise ValueError(f"{key} must be in {bounds}; got {number!r}")
     return number
+
+
+def spec_kind(spec: Mapping, keys_of: Mapping[str, Iterable[str]], key: str, *, hint: str = "") -> str:
+    """The kind of a spec mapping that comes in several forms: exactly one of
+    the kinds (the keys of ``keys_of``) is given, and every other key of
+    ``spec`` is one that goes with it (``keys_of[kind]``).
+
+    ``hint`` is added to the message for a spec that gives none or several
+    (``" (with 'values')"``). ValueErrors name ``key`` and the keys at fault.
+
+    >>> spec_kind({"csv": "q.csv", "units": "l/s"}, {"value": ("units",), "csv": ("units",)}, "inflow")
+    'csv'
+    >>> spec_kind({"value": 1, "column": 2}, {"value": ("units",), "csv": ("column",)}, "inflow")
+    Traceback (most recent call last):
+    ...
+    ValueError: inflow.column does not go with inflow.value (it goes with inflow.csv)
+    """
+    kinds = [name for name in keys_of if name in spec]
+    if len(kinds) != 1:
+        names = [f"'{name}'" for name in keys_of]
+        listed = names[0] if len(names) == 1 else f"{', '.join(names[:-1])} and {names[-1]}"
+        raise ValueError(f"{key} must give exactly one of {listed}{hint}; got {', '.join(map(str, spec)) or 'nothing'}")
+    (kind,) = kinds
+    allowed = {kind, *keys_of[kind]}
+    for name in spec:
+        if name not in allowed:
+            owners = [other for other, keys in keys_of.items() if name == other or name in keys]
+            where = f" (it goes with {', '.join(f'{key}.{owner}' for owner in owners)})" if owners else ""
+            raise ValueError(f"{key}.{name} does not go with {key}.{kind}{where}")
+    return kind
 
 
 def parse_boundary(spec, key: str = "boundary") -> tuple[int, float, float]:

@@ -71,12 +71,13 @@ from rasterio.warp import reproject as _warp
 from rasterio.warp import transform as _warp_points
 
 from bmi_cspk.config import as_number, as_path, check_keys
+from bmi_cspk.core.specs import spec_kind
 from bmi_cspk.forcing import QUANTITIES, parse_units
 
 from .netcdf import _parse_reference_time
 from .raster import ASSUMED_GEOGRAPHIC_CRS, DEM, _as_crs, _looks_like_degrees
 
-__all__ = ["RAIN_SERIES_KEYS", "RESAMPLINGS", "RainSeries", "parse_rain_series"]
+__all__ = ["RAIN_SERIES_KEYS", "RAIN_SERIES_KINDS", "RESAMPLINGS", "RainSeries", "parse_rain_series"]
 
 logger = logging.getLogger("bmi_cspk")
 
@@ -84,6 +85,11 @@ RESAMPLINGS = {"average": Resampling.average, "bilinear": Resampling.bilinear}
 #: The keys of a rain-series spec (see :func:`parse_rain_series`).
 RAIN_SERIES_KEYS = ("netcdf", "geotiffs", "variable", "units", "reference_time", "end", "crs",
                     "resampling")
+#: The keys that go with each kind of rain-series spec.
+RAIN_SERIES_KINDS = {
+    "netcdf": ("variable", "units", "reference_time", "end", "crs", "resampling"),
+    "geotiffs": ("units", "end", "crs", "resampling"),
+}
 _ACCUMULATION = (1, 0)  # the (length, time) dimension of a depth per frame
 
 
@@ -525,21 +531,15 @@ def parse_rain_series(spec: Any, dem: DEM, base_dir: Path, key: str = "rain") ->
     are resolved against ``base_dir``.
     """
     check_keys(spec, RAIN_SERIES_KEYS, key)
-    kinds = [name for name in ("netcdf", "geotiffs") if name in spec]
-    if len(kinds) != 1:
-        raise ValueError(f"{key} must give exactly one of 'netcdf' and 'geotiffs'; got "
-                         f"{', '.join(spec) or 'nothing'}")
+    kind = spec_kind(spec, RAIN_SERIES_KINDS, key)
     resampling = spec.get("resampling", "average")
     if resampling not in RESAMPLINGS:
         raise ValueError(f"{key}.resampling must be one of {', '.join(RESAMPLINGS)}; got {resampling!r}")
     common = dict(units=spec.get("units"), end=spec.get("end"), crs=spec.get("crs"), resampling=resampling)
-    if kinds == ["netcdf"]:
+    if kind == "netcdf":
         return RainSeries.from_netcdf(as_path(spec["netcdf"], f"{key}.netcdf", base_dir), dem,
                                       variable=spec.get("variable"),
                                       reference_time=spec.get("reference_time"), **common)
-    for name in ("variable", "reference_time"):
-        if name in spec:
-            raise ValueError(f"{key}.{name} goes with {key}.netcdf, not with {key}.geotiffs")
     frames = spec["geotiffs"]
     if not isinstance(frames, (list, tuple)) or not frames:
         raise ValueError(f"{key}.geotiffs must be a non-empty list of [time, path] pairs; got {frames!r}")
