@@ -405,5 +405,5 @@ def test_mpiexec_cspk_run_writes_the_files_of_the_serial_run(tmp_path):
     # volume sums are reduced over ranks: equal to round-off, not bitwise
     budget_a = np.loadtxt(out_a / "run_budget.csv", delimiter=",", skiprows=1)
     budget_b = np.loadtxt(out_b / "run_budget.csv", delimiter=",", skiprows=1)
-    assert np.allclose(budget_a[:, :5], budget_b[:, :5], rtol=1e-13, atol=1e-9)
-    assert budget_b[-1, 2] > 0.0 and budget_b[:, 5].max() <= 1e-13  # rain in, budget closed
+    assert np.allclose(budget_a[:, :-1], budget_b[:, :-1], rtol=1e-13, atol=1e-9)
+    assert budget_b[-1, 2] > 0.0 and budget_b[:, -1].max() <= 1e-13  # rain in, budget closed

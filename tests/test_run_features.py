@@ -371,3 +371,72 @@ def test_bmi_refuses_hydrograph_boundaries(tmp_path):
     """)
     with pytest.raises(ValueError, match="boundaries.west.depth: a hydrograph boundary value is applied by cspk run"):
         BmiCsphTvd().initialize(str(config))
+
+
+# -------------------------------------------------------------- mpiexec
+def _mpiexec():
+    import importlib.util
+    import shutil
+    import sys
+    from pathlib import Path
+
+    if importlib.util.find_spec("mpi4py") is None:
+        return None
+    beside = Path(sys.executable).with_name("mpiexec")
+    return str(beside) if beside.exists() else shutil.which("mpiexec")
+
+
+MPIEXEC = _mpiexec()
+
+
+def _soak_case(folder):
+    ny, nx = 10, 14
+    yy, xx = np.mgrid[0:ny, 0:nx]
+    bed = 0.03 * xx
+    dem = dem_from_array(bed, 5.0, crs="EPSG:32633", x0=500002.5, y0=4000002.5)
+    write_geotiff(folder / "dem.tif", bed, dem)
+    write_geotiff(folder / "depth.tif", np.where(xx < 4, 0.3, 0.0), dem)
+    write_geotiff(folder / "k.tif", 1e-6 * (1.0 + yy), dem)
+    radar = dem_from_array(np.zeros((3, 4)), 20.0, crs="EPSG:32633", x0=500005.0, y0=4000008.0)
+    write_geotiff(folder / "r0.tif", np.arange(12.0).reshape(3, 4) * 10.0, radar)
+    write_geotiff(folder / "r1.tif", np.full((3, 4), 25.0), radar)
+    return _write(folder / "run.yaml", """
+        dem: dem.tif
+        initial: {depth: depth.tif}
+        boundaries: {east: open}
+        manning_n: 0.03
+        infiltration: {model: green_ampt, hydraulic_conductivity: k.tif, suction_head: 0.1, moisture_deficit: 0.3}
+        rain: {geotiffs: [[0, r0.tif], [7.5, r1.tif]], units: mm/h, end: 15}
+        end_time: 20.0
+        output: {path: out/run.nc, interval: 5.0}
+    """)
+
+
+@pytest.mark.skipif(MPIEXEC is None, reason="needs mpi4py and mpiexec (the 'mpi' extra)")
+@pytest.mark.mpi
+def test_mpiexec_cspk_run_with_infiltration_and_raster_rain_writes_the_serial_files(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    configs = []
+    for name in ("serial", "parallel"):
+        (tmp_path / name).mkdir()
+        configs.append(_soak_case(tmp_path / name))
+    cspk = [sys.executable, "-m", "bmi_cspk", "--quiet", "run"]
+    env = dict(os.environ, NUMBA_NUM_THREADS="1")
+    for cmd in (cspk + [str(configs[0])], [MPIEXEC, "-n", "2"] + cspk + [str(configs[1])]):
+        done = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+        assert done.returncode == 0, done.stderr[-4000:]
+    out_a, out_b = (c.parent / "out" for c in configs)
+    with netCDF4.Dataset(out_a / "run.nc") as a, netCDF4.Dataset(out_b / "run.nc") as b:
+        for name in ("time", "depth", "u", "v"):
+            assert np.array_equal(a[name][:], b[name][:]), name
+    for name in ("infiltration", "max_depth"):
+        with rasterio.open(out_a / f"run_{name}.tif") as a, rasterio.open(out_b / f"run_{name}.tif") as b:
+            assert np.array_equal(a.read(1), b.read(1), equal_nan=True), name
+    budget_a, budget_b = _budget(out_a / "run_budget.csv"), _budget(out_b / "run_budget.csv")
+    # volume sums are reduced over ranks: equal to round-off, not bitwise
+    np.testing.assert_allclose(budget_b[:, :-1], budget_a[:, :-1], rtol=1e-13, atol=1e-12)
+    assert budget_b[-1, COLUMN["infiltration_m3"]] > 0.0 and budget_b[-1, COLUMN["sources_m3"]] > 0.0
+    assert budget_b[:, -1].max() < 1e-12
