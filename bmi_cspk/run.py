@@ -7,15 +7,18 @@ what this module returns; :mod:`bmi_cspk.demo` runs its case through it too.
 Configuration
 -------------
 The keys of :mod:`bmi_cspk.config` (``dem`` or ``grid``, ``initial``,
-``boundaries``, ``manning_n``, ``end_time``, ...; ``end_time`` is required
-here) and three more:
+``boundaries``, ``manning_n``, ``infiltration``, ``end_time``, ...;
+``end_time`` is required here) and four more: ``rain``, ``sources``,
+``output`` and ``reproject``. Unknown keys are refused, and every bad value
+raises a ValueError naming its key (a missing file: FileNotFoundError).
 
 ``rain``
-    Rainfall, one of
+    Rainfall, exactly one of these forms (:func:`parse_rain`):
 
     * a number: a uniform rate in **m/s** (``1.4e-5`` is about 50 mm/h);
-    * ``{rate: 50, units: mm/h}``: a uniform rate in the given units
-      (``m/s``, ``mm/s`` or ``mm/h``; ``units`` defaults to ``m/s``);
+    * ``{rate: 50, units: mm/h}``: a uniform rate in the given units (any
+      rain-rate unit of :func:`bmi_cspk.forcing.unit_factor`: ``m/s``,
+      ``mm/h``, ``mm/min``, ``kg m-2 s-1``...; default ``m/s``);
     * a raster path, or ``{raster: rain.tif, units: mm/h}``: a rate per cell
       (units default ``m/s``) on the model grid (same shape, cell size and
       origin as the DEM, data on every open cell, >= 0);
@@ -24,15 +27,74 @@ here) and three more:
       of the run (increasing, >= 0). ``interpolation: step`` (the default)
       holds ``rates[i]`` from ``times[i]`` to ``times[i+1]``; ``linear``
       interpolates between the points. There is no rain before ``times[0]``;
-      the last rate holds after the last time (end a storm with a rate of 0).
+      the last rate holds after the last time (end a storm with a rate of 0);
+    * ``{netcdf: radar.nc, variable: rr, units: mm/h, reference_time:
+      "2021-07-14 00:00", end: "2021-07-14 06:00", crs: EPSG:4326,
+      resampling: average}`` or ``{geotiffs: [[0, r0.tif], [300, r1.tif]],
+      units: mm/h, end: 600}``: a raster time series (radar, a weather
+      model) on any grid and CRS, regridded onto the DEM once per frame with
+      its volume kept (:mod:`bmi_cspk.io.rain`; only ``netcdf`` or
+      ``geotiffs`` is required). Frame ``k`` holds from its time to the
+      next; there is no rain before the first frame or after ``end``.
 
     The rain is the solver's ``source`` (m/s), set before every step: steps
-    never straddle a time of the series, and a linear series is sampled at
-    the middle of each step. That step's length is forecast: the previous
-    step's if it was a free CFL step (the state has moved one step since),
-    else the solver's stable step now (exact). The rain volume is therefore
-    exact for constant and step rain and exact to that forecast for linear
-    rain; the volume budget counts the rain actually applied.
+    never straddle a time of the series or a frame change, and a linear
+    series is sampled at the middle of each step. That step's length is
+    forecast: the previous step's if it was a free CFL step (the state has
+    moved one step since), else the solver's stable step now (exact; exact
+    always in a run with ``sources`` or hydrograph boundaries, whose steps
+    are set before they are taken). The rain volume is therefore exact for
+    constant, step and raster rain (the budget's sources equal
+    ``RainSeries.volume(0, t)`` to round-off) and exact to that forecast for
+    linear rain; the volume budget counts the rain actually applied.
+
+    *Before the first time.* Rain starts at the first time of its series
+    (the hyetograph's ``times[0]``, the first frame) and a raster series
+    ends at its ``end``: rain is a flux whose absent value is 0, and a radar
+    series does not repeat its frames. The hydrographs of ``sources`` and of
+    boundary values (:class:`bmi_cspk.forcing.Hydrograph`) hold their end
+    values instead, as HEC-RAS and TUFLOW do: a level boundary must have a
+    value at every time. A source that should start later begins with a 0.
+``sources``
+    Point sources and sinks (:mod:`bmi_cspk.sources`): a culvert outfall, a
+    pump, a breach::
+
+        sources:
+          - {name: culvert, x: 512310.5, y: 4620115.0, discharge: {csv: culvert.csv, units: l/s}}
+          - {name: pump, x: 512400.0, y: 4620090.0, discharge: -0.25}
+
+    ``x, y`` in the DEM's CRS (the cell that holds the point, as for gauges;
+    a point outside the grid or in a closed cell is refused), ``discharge``
+    in m3/s (> 0 in, < 0 out): a number or a hydrograph spec
+    (:func:`bmi_cspk.forcing.parse_series`: ``{value, units}``, ``{csv,
+    column, units, time_units, time_origin, interpolation}``, ``{times,
+    values, ...}``). Each step adds the mean discharge over the step per
+    cell area to the cell's source, on top of the rain, and steps never
+    straddle a jump of a step hydrograph, so the volume is the hydrograph's
+    integral to round-off. A sink takes at most the water its cell holds:
+    the budget books what was taken. Serial runs only (not under
+    ``mpiexec`` yet).
+``boundaries`` (hydrographs)
+    Beside numbers, a side's ``discharge`` (m2/s into the domain), ``depth``
+    or ``stage`` value may be a hydrograph spec::
+
+        boundaries:
+          west: {discharge: {csv: inflow.csv, units: m2/s, time_units: h}}
+          east: {stage: {times: [0, 3600], values: [1.2, 1.8]}}
+
+    Every value of the series must be one the side accepts (a discharge >=
+    0, a depth >= 0). Before each step the driver sets the side
+    (``CsphTvd.set_boundary``) to the series' mean over the step (for a
+    linear series within one piece, its value at the step's middle), and
+    steps never straddle a jump of a step series. The budget books the
+    boundary flow the solver computes. ``cspk run`` only: a BMI run refuses
+    hydrograph boundaries.
+``infiltration``
+    The config's infiltration law (see :mod:`bmi_cspk.config`), e.g.
+    ``{model: green_ampt, hydraulic_conductivity: ks.tif, suction_head:
+    0.11, moisture_deficit: 0.3}``. Its cumulative depth is the map
+    ``infiltration``, and the budget's ``infiltration`` column the volume
+    taken into the ground.
 ``output``
     ``{path: out.nc, interval: 60.0, maps: [max_depth, hazard], wet_threshold: 0.01}``:
 
@@ -42,29 +104,52 @@ here) and three more:
     * ``interval``: seconds between records (default a tenth of
       ``end_time``); records are written at 0, every ``interval`` and at
       ``end_time``, at most :data:`MAX_RECORDS` after 0;
-    * ``maps``: the flood maps written as GeoTIFFs ``<path stem>_<name>.tif``
+    * ``maps``: the maps written as GeoTIFFs ``<path stem>_<name>.tif``
       beside the NetCDF file, any of ``max_depth``, ``max_speed``,
-      ``arrival_time``, ``final_depth``, ``hazard`` (default all; ``[]`` for
-      none). Maps are updated after **every** step, so maxima and arrival
-      times are exact to the step, not sampled at output times, and written
-      at every record (tagged ``time_s``);
+      ``arrival_time``, ``final_depth``, ``hazard`` and ``infiltration``
+      (the cumulative infiltration depth [m]; needs the ``infiltration``
+      key) (default all the flood maps, and ``infiltration`` in a run with
+      infiltration; ``[]`` for none). Flood maps are updated after **every**
+      step, so maxima and arrival times are exact to the step, not sampled
+      at output times, and all maps are written at every record (tagged
+      ``time_s``);
     * ``wet_threshold``: depth (m) above which a cell counts as flooded for
       ``arrival_time`` (default 0.01).
-
     * ``checkpoint``: ``{interval: 3600, keep: 2}`` writes restart files
       ``<path stem>_checkpoint_<record>.npz`` beside the NetCDF file (see
       below); ``interval`` is in model seconds (> 0, required), ``keep`` the
       number of newest files kept (default 2). Checkpoints are taken at output
       records, so they do not change the steps: at the first record at least
       ``interval`` after the previous checkpoint (none at ``end_time``).
+    * ``gauges: gauges.csv`` (columns ``name, x, y`` in the DEM's CRS):
+      depth, stage, u and v at each point, written to ``<path
+      stem>_gauges.csv`` and the CF ``timeSeries`` NetCDF ``<path
+      stem>_gauges.nc``; ``gauge_sampling: cell`` (default: the cell that
+      holds the point) or ``bilinear``;
+    * ``discharge_lines: lines.geojson`` (or a CSV ``name, x, y``, the rows
+      of a name one polyline): the discharge [m3/s] through each line,
+      positive from its left to its right, from the face fluxes, and the
+      volume through it so far, to ``<path stem>_lines.csv`` and
+      ``<path stem>_lines.nc`` (:mod:`bmi_cspk.gauges`);
+    * ``gauge_interval: 10.0``: seconds between the records of both (steps
+      land on them); default every step.
 
-    The volume budget at each record goes to ``<path stem>_budget.csv``,
-    rewritten at every record like the maps (:class:`RunOutputs`).
+    Gauges and lines are updated after every step and their files rewritten
+    whole at every record, like the maps; a resumed run restores their
+    series from the checkpoint, so its files equal the uninterrupted run's.
+    Serial runs only (not under ``mpiexec`` yet).
+
+    The volume budget at each record goes to ``<path stem>_budget.csv``
+    (columns :data:`BUDGET_COLUMNS`: time, storage, sources, boundary
+    inflow and outflow, infiltration, external edits [m3] and the relative
+    closure error), rewritten at every record like the maps
+    (:class:`RunOutputs`).
 ``reproject``
     ``utm`` warps a DEM in geographic degrees (or in another CRS) to the
     WGS 84 UTM zone of its centre (see :func:`bmi_cspk.io.read_dem`).
-    Raster fields (``initial``, ``manning_n``, ``rain``) must already be on
-    the model grid.
+    Raster fields (``initial``, ``manning_n``, infiltration parameters,
+    ``rain`` rasters) must already be on the model grid; raster rain series
+    are regridded.
 
 Hot start
 ---------
@@ -74,9 +159,11 @@ extras): the solver (state, bed, inputs, options, clock, budget) comes from
 the file, the config gives the rain (read at the checkpoint's time on: the
 series' position follows from the clock), the outputs and ``end_time``
 (which may be later than before). The flood-map accumulators, the budget
-rows and the record position are restored, and the NetCDF file's records up
-to the checkpoint are kept (copied into the new file), so every output
-equals that of the uninterrupted run bit for bit. The config's grid
+rows, the gauge and discharge-line series and the record position are
+restored, and the NetCDF file's records up to the checkpoint are kept
+(copied into the new file), so every output equals that of the
+uninterrupted run bit for bit (the gauge and line files too; a run with
+gauges cannot resume from a checkpoint of a run without them). The config's grid
 must have the checkpoint's shape and its record times up to the checkpoint
 must be the checkpoint's. Under ``mpiexec`` the root rank reads the file
 and the tiles take over the whole-grid state; a checkpoint holds the whole
