@@ -86,8 +86,9 @@ def test_a_discharge_line_at_the_outlet_closes_with_the_budget_outflow(tmp_path)
 RESUMED = """
 grid: {{shape: [5, 9], spacing: [2.0, 2.0]}}
 initial: {{depth: 0.05}}
-boundaries: {{east: open}}
+boundaries: {{east: open, west: {{discharge: {{times: [0, 5, 7], values: [0, 0.04, 0.01]}}}}}}
 rain: {{times: [0, 3], rates: [60, 0], units: mm/h}}
+sources: [{{name: pump, x: 9, y: 5, discharge: {{times: [0, 4.5], values: [0.05, -0.02], interpolation: step}}}}]
 end_time: 8.0
 output: {{path: out/run.nc, interval: 2.0, gauges: g.csv, discharge_lines: l.csv,{every}
          checkpoint: {{interval: 4.0}}}}
@@ -133,6 +134,23 @@ def test_resuming_with_gauges_from_a_run_without_them_is_refused(tmp_path):
     config.write_text(RESUMED.format(every=""))
     with pytest.raises(ValueError, match="output.gauges: the checkpoint holds no gauges records"):
         run_config(config, progress=False, resume=tmp_path / "out" / "run_checkpoint_000002.npz")
+
+
+@pytest.mark.parametrize("output, error, message", [
+    ("{gauges: nothere.csv}", FileNotFoundError, "output.gauges: no such file"),
+    ("{gauges: g.csv, gauge_sampling: nearest}", ValueError, "output.gauge_sampling must be one of cell, bilinear"),
+    ("{gauge_sampling: bilinear}", ValueError, "output.gauge_sampling needs output.gauges"),
+    ("{gauges: g.csv, gauge_interval: -1}", ValueError, r"output.gauge_interval must be in \(0, inf\)"),
+    ("{gauges: far.csv}", ValueError, "'far': .* is outside the domain"),
+    ("{discharge_lines: g.csv}", ValueError, "g.csv: line 'a' has a single point"),
+    ("{gauge: g.csv}", ValueError, "unknown key 'output.gauge'"),
+])
+def test_bad_gauge_outputs_are_refused_naming_them(tmp_path, output, error, message):
+    _write(tmp_path / "g.csv", "name,x,y\na,1,1\n")
+    _write(tmp_path / "far.csv", "name,x,y\nfar,100,1\n")
+    config = _write(tmp_path / "bad.yaml", f"grid: {{shape: [3, 3]}}\nend_time: 1.0\noutput: {output}\n")
+    with pytest.raises(error, match=message):
+        run_config(config, progress=False)
 
 
 # ------------------------------------------------------------ infiltration
@@ -254,6 +272,20 @@ def test_point_sources_into_a_closed_box_store_the_hydrograph_volume(tmp_path):
     budget = _budget(tmp_path / "box_budget.csv")
     for row in budget:
         assert row[COLUMN["sources_m3"]] == pytest.approx(simulation.sources.requested(0.0, row[0]), rel=1e-12)
+
+
+def test_point_sources_come_on_top_of_the_rain(tmp_path):
+    config = _write(tmp_path / "wet.yaml", """
+        grid: {shape: [3, 4], spacing: [1.0, 1.0]}
+        rain: {times: [0, 1.5], rates: [36, 72], units: mm/h}
+        sources: [{name: well, x: 2.0, y: 1.0, discharge: {times: [0, 3], values: [0.01, 0.04]}}]
+        end_time: 3.0
+        output: {interval: 1.0, maps: []}
+    """)
+    simulation, summary = run_config(config, progress=False)
+    rain = 12 * (1e-5 * 1.5 + 2e-5 * 1.5)
+    assert summary.mass_balance["sources"] == pytest.approx(rain + 0.075, rel=1e-12)
+    assert summary.mass_balance["storage"] == pytest.approx(rain + 0.075, rel=1e-12)
 
 
 def test_a_sink_takes_no_more_than_its_cell_holds_and_is_booked_as_applied(tmp_path):
@@ -403,7 +435,7 @@ def _soak_case(folder):
     return _write(folder / "run.yaml", """
         dem: dem.tif
         initial: {depth: depth.tif}
-        boundaries: {east: open}
+        boundaries: {east: open, west: {discharge: {times: [0, 10], values: [0.0, 0.05]}}}
         manning_n: 0.03
         infiltration: {model: green_ampt, hydraulic_conductivity: k.tif, suction_head: 0.1, moisture_deficit: 0.3}
         rain: {geotiffs: [[0, r0.tif], [7.5, r1.tif]], units: mm/h, end: 15}
