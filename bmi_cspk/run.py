@@ -72,8 +72,8 @@ raises a ValueError naming its key (a missing file: FileNotFoundError).
     cell area to the cell's source, on top of the rain, and steps never
     straddle a jump of a step hydrograph, so the volume is the hydrograph's
     integral to round-off. A sink takes at most the water its cell holds:
-    the budget books what was taken. Serial runs only (not under
-    ``mpiexec`` yet).
+    the budget books what was taken. Under ``mpiexec`` each rank adds the
+    sources of its tile.
 ``boundaries`` (hydrographs)
     Beside numbers, a side's ``discharge`` (m2/s into the domain), ``depth``
     or ``stage`` value may be a hydrograph spec::
@@ -627,8 +627,10 @@ class Simulation:
         self.output_times = record_times(self.end_time, interval)
         self.tiled = hasattr(solver, "gather")
         self.is_root = not self.tiled or solver.comm.rank == solver.root
-        if self.tiled and (gauges is not None or lines is not None or sources is not None):
-            raise ValueError("gauges, discharge lines and point sources need a serial solver, not a tile")
+        if self.tiled and (gauges is not None or lines is not None):
+            raise ValueError("gauges and discharge lines need a serial solver, not a tile")
+        if self.tiled and sources is not None:
+            sources = sources.on_tile(solver.tile.rows, solver.tile.cols)
         if rain is None:
             self.rain = None
         elif isinstance(rain, RainSeries):
@@ -1196,16 +1198,14 @@ def _run(config, domain, solver, extra, *, resumed, progress, on_output, stop):
     rain = config.extra.get("rain")
     if isinstance(rain, RainSeriesSpec):
         rain = rain.build(domain)
-    gauges = lines = sources = None
+    gauges = lines = None
     wanted = [key for key, given in (("output.gauges", output.gauges.gauges),
-                                     ("output.discharge_lines", output.gauges.discharge_lines),
-                                     ("sources", config.extra.get("sources"))) if given]
+                                     ("output.discharge_lines", output.gauges.discharge_lines)) if given]
     if tiled and wanted:
         raise error(f"{', '.join(wanted)}: not supported under mpiexec yet; run serially")
     if not tiled:
         gauges, lines = build_gauge_outputs(output.gauges, domain)
-        if "sources" in config.extra:
-            sources = PointSources(config.extra["sources"], domain)
+    sources = PointSources(config.extra["sources"], domain) if "sources" in config.extra else None
     simulation = Simulation(solver, domain, end_time=config.end_time, interval=_record_interval(config),
                             rain=rain, wet_threshold=output.wet_threshold, gauges=gauges, lines=lines,
                             sources=sources, boundaries=config.boundaries,

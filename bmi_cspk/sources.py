@@ -14,6 +14,10 @@ A sink never takes more than its cell holds: the solver's source limiter
 (:mod:`bmi_cspk.core.stages`) takes at most the water there, and the volume
 budget (``mass_balance["sources"]``) books what was applied, not what was
 requested. :meth:`PointSources.requested` gives the requested volume.
+
+In a decomposed run each rank adds the sources of its tile
+(:meth:`PointSources.on_tile`) and caps its steps at the jumps of all of them,
+so that the tiles step together and the run is the serial one.
 """
 
 from __future__ import annotations
@@ -99,14 +103,32 @@ class PointSources:
         except ValueError as error:
             raise ValueError(f"sources: {error}") from None
         self.shape = tuple(grid.shape)
+        self._nx = self.shape[1]
         self._per_area = 1.0 / (grid.dx * grid.dy)
+        # every source, also those of other tiles: each rank caps its steps at every jump
+        self._all = self.sources
+
+    def on_tile(self, rows: slice, cols: slice) -> PointSources:
+        """The sources in the tile ``[rows, cols]`` of the grid (a rank's part
+        of a decomposed run), their cells counted in the tile; possibly none."""
+        tile = object.__new__(PointSources)
+        nx = self._nx
+        j, i = np.divmod(self.cells, nx)
+        inside = (rows.start <= j) & (j < rows.stop) & (cols.start <= i) & (i < cols.stop)
+        tile.sources = tuple(s for s, keep in zip(self.sources, inside) if keep)
+        tile.cells = (j[inside] - rows.start) * (cols.stop - cols.start) + (i[inside] - cols.start)
+        tile.shape = (rows.stop - rows.start, cols.stop - cols.start)
+        tile._nx, tile._per_area = tile.shape[1], self._per_area
+        tile._all = self._all
+        return tile
 
     def __len__(self) -> int:
         return len(self.sources)
 
     def next_change(self, t: float) -> float:
-        """The first jump of any source's hydrograph after ``t`` [s] (``inf`` if none)."""
-        return min((s.discharge.next_change(t) for s in self.sources), default=math.inf)
+        """The first jump of any source's hydrograph after ``t`` [s] (``inf`` if
+        none), those on other tiles included."""
+        return min((s.discharge.next_change(t) for s in self._all), default=math.inf)
 
     def apply(self, source: np.ndarray, t0: float, t1: float, base: np.ndarray | None = None) -> None:
         """Write the source field [m/s] of the step ``[t0, t1]``: ``base`` (the
@@ -121,7 +143,7 @@ class PointSources:
             flat[cell] += point.discharge.mean(t0, t1) * self._per_area
 
     def requested(self, t0: float, t1: float) -> float:
-        """The volume [m3] the sources ask for over ``[t0, t1]``: the sum of the
-        hydrographs' integrals (a sink limited by an empty cell takes less)."""
+        """The volume [m3] these sources ask for over ``[t0, t1]``: the sum of
+        the hydrographs' integrals (a sink limited by an empty cell takes less)."""
         return float(sum(s.discharge.integral(t0, t1) for s in self.sources))
 

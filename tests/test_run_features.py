@@ -439,6 +439,10 @@ def _soak_case(folder):
         manning_n: 0.03
         infiltration: {model: green_ampt, hydraulic_conductivity: k.tif, suction_head: 0.1, moisture_deficit: 0.3}
         rain: {geotiffs: [[0, r0.tif], [7.5, r1.tif]], units: mm/h, end: 15}
+        # mpiexec -n 2 cuts the grid between columns 6 and 7: the culvert (column 10) is on the second tile
+        sources:
+          - {name: culvert, x: 500052.5, y: 4000047.5, discharge: {times: [0, 6, 12], values: [0.2, 0.05, 0]}}
+          - {name: pump, x: 500012.5, y: 4000002.5, discharge: -0.3}
         end_time: 20.0
         output: {path: out/run.nc, interval: 5.0}
     """)
@@ -446,7 +450,7 @@ def _soak_case(folder):
 
 @pytest.mark.skipif(MPIEXEC is None, reason="needs mpi4py and mpiexec (the 'mpi' extra)")
 @pytest.mark.mpi
-def test_mpiexec_cspk_run_with_infiltration_and_raster_rain_writes_the_serial_files(tmp_path):
+def test_mpiexec_cspk_run_with_infiltration_rain_and_sources_writes_the_serial_files(tmp_path):
     import os
     import subprocess
     import sys
@@ -470,5 +474,6 @@ def test_mpiexec_cspk_run_with_infiltration_and_raster_rain_writes_the_serial_fi
     budget_a, budget_b = _budget(out_a / "run_budget.csv"), _budget(out_b / "run_budget.csv")
     # volume sums are reduced over ranks: equal to round-off, not bitwise
     np.testing.assert_allclose(budget_b[:, :-1], budget_a[:, :-1], rtol=1e-13, atol=1e-12)
-    assert budget_b[-1, COLUMN["infiltration_m3"]] > 0.0 and budget_b[-1, COLUMN["sources_m3"]] > 0.0
+    # the pump asks for 6 m3 and gets less: sources and sink limits agree across tiles
+    assert budget_b[-1, COLUMN["infiltration_m3"]] > 0.0 and -6.0 < budget_b[-1, COLUMN["sources_m3"]] < 0.0
     assert budget_b[:, -1].max() < 1e-12
