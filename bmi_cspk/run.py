@@ -467,14 +467,18 @@ class _RainForcing:
     def next_change(self, t: float) -> float:
         return self.spec.next_change(t)
 
-    def apply(self, solver, out: np.ndarray, limit: float, forecast: Callable[[], float]) -> None:
+    def apply(self, solver, out: np.ndarray, limit: float, cfl_known: bool, step: float | None = None) -> None:
         """Set ``out`` to the rain of the next step, which is at most ``limit``
-        long; a linear series is sampled at the middle of the step, whose
-        length is what ``step(until=...)`` makes of ``forecast()``, the
-        forecast of the stable step (``landing_step``)."""
+        long; a linear series is sampled at the middle of the step. Its length
+        is ``step`` when the driver has set it, else what ``step(until=...)``
+        makes of the stable step (``landing_step``), the stable step being the
+        previous step's when that one was a free CFL step (``cfl_known``),
+        else the solver's stable step now."""
         moment = solver.time
         if self.spec.interpolation == "linear":
-            moment += 0.5 * landing_step(forecast(), limit)
+            if step is None:
+                step = landing_step(solver.last_dt if cfl_known else solver.stable_dt(), limit)
+            moment += 0.5 * step
         rate = self.spec.rate(moment)
         if rate != self._applied:
             np.multiply(self.pattern, rate, out=out)
@@ -498,7 +502,9 @@ class _RainSeriesForcing:
     def next_change(self, t: float) -> float:
         return self.series.next_change(t)
 
-    def apply(self, solver, out: np.ndarray, limit: float, forecast: Callable[[], float]) -> None:
+    def apply(self, solver, out: np.ndarray, limit: float, cfl_known: bool, step: float | None = None) -> None:
+        """Set ``out`` to the frame that holds the solver's time (the step, at
+        most ``limit`` long, ends at the next frame change at the latest)."""
         frame = self.series.frame_index(solver.time)
         if frame == self._frame:
             return
@@ -721,12 +727,8 @@ class Simulation:
         stop = min([target, *(limit(t) for limit in self._limit_functions)])
         until = self._landing_time(stop) if self._exact_steps else stop
         if self.rain is not None:
-            if self._exact_steps:
-                forecast = lambda: until - t  # noqa: E731 - the step is known
-            else:
-                forecast = (lambda: s.last_dt) if self._cfl_known else s.stable_dt
             out = s.source if self._rain_field is None else self._rain_field
-            self.rain.apply(s, out, until - t, forecast)
+            self.rain.apply(s, out, until - t, self._cfl_known, until - t if self._exact_steps else None)
         if self.sources is not None:
             self.sources.apply(s.source, t, until, self._rain_field)
         if self.boundary_series is not None:

@@ -274,16 +274,19 @@ def test_point_sources_into_a_closed_box_store_the_hydrograph_volume(tmp_path):
         assert row[COLUMN["sources_m3"]] == pytest.approx(simulation.sources.requested(0.0, row[0]), rel=1e-12)
 
 
-def test_point_sources_come_on_top_of_the_rain(tmp_path):
-    config = _write(tmp_path / "wet.yaml", """
-        grid: {shape: [3, 4], spacing: [1.0, 1.0]}
-        rain: {times: [0, 1.5], rates: [36, 72], units: mm/h}
-        sources: [{name: well, x: 2.0, y: 1.0, discharge: {times: [0, 3], values: [0.01, 0.04]}}]
+@pytest.mark.parametrize("interpolation", ["step", "linear"])
+def test_point_sources_come_on_top_of_the_rain(tmp_path, interpolation):
+    config = _write(tmp_path / "wet.yaml", f"""
+        grid: {{shape: [3, 4], spacing: [1.0, 1.0]}}
+        rain: {{times: [0, 1.5], rates: [36, 72], units: mm/h, interpolation: {interpolation}}}
+        sources: [{{name: well, x: 2.0, y: 1.0, discharge: {{times: [0, 3], values: [0.01, 0.04]}}}}]
         end_time: 3.0
-        output: {interval: 1.0, maps: []}
+        output: {{interval: 1.0, maps: []}}
     """)
     simulation, summary = run_config(config, progress=False)
-    rain = 12 * (1e-5 * 1.5 + 2e-5 * 1.5)
+    # the steps of a run with sources are set before they are taken: linear rain is exact too
+    first = 1e-5 if interpolation == "step" else 1.5e-5
+    rain = 12 * (first * 1.5 + 2e-5 * 1.5)
     assert summary.mass_balance["sources"] == pytest.approx(rain + 0.075, rel=1e-12)
     assert summary.mass_balance["storage"] == pytest.approx(rain + 0.075, rel=1e-12)
 
