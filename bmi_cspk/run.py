@@ -208,11 +208,15 @@ from bmi_cspk.parallel.launch import mpi_world_size
 from bmi_cspk.sources import PointSources, parse_sources
 
 __all__ = [
+    "BUDGET_COLUMNS",
     "EXTRA_KEYS",
     "MAX_RECORDS",
+    "RAIN_KINDS",
+    "RUN_MAPS",
     "CheckpointSpec",
     "Checkpoints",
     "OutputSpec",
+    "RainSeriesSpec",
     "RainSpec",
     "RunOutputs",
     "RunSummary",
@@ -606,17 +610,29 @@ class RunSummary:
 
 
 class Simulation:
-    """Runs a solver to ``end_time`` with rain, NetCDF records and flood maps.
+    """Runs a solver to ``end_time`` with rain, point sources, hydrograph
+    boundaries, NetCDF records, flood maps, gauges and discharge lines.
 
     Records (volume budget, the files of :class:`RunOutputs`, ``on_output``
     callbacks) are taken at 0, every ``interval`` seconds and at ``end_time``;
-    the steps land on those times exactly. The flood maps are updated after
-    every step. A stop request (see :meth:`run`) ends the run after the
-    current step with one more record, at the time reached.
+    the steps land on those times exactly. The flood maps, the ``gauges`` and
+    the discharge ``lines`` (:mod:`bmi_cspk.gauges`) are updated after every
+    step, and the steps land on the gauges' record times too. Before each
+    step the ``rain`` (a :class:`RainSpec` or a
+    :class:`~bmi_cspk.io.rain.RainSeries`) and the point ``sources``
+    (:class:`~bmi_cspk.sources.PointSources`) are written into the solver's
+    source field and the ``boundary_series`` (``{side: {key: Hydrograph}}``,
+    on top of the specs ``boundaries``) set; no step straddles a change of
+    any of them. With sources or boundary series each step's end is fixed
+    first, so that they apply their mean over the step exactly. A stop
+    request (see :meth:`run`) ends the run after the current step with one
+    more record, at the time reached.
 
     ``solver`` may be one rank's tile of a decomposed run
     (:class:`bmi_cspk.parallel.DistributedCsphTvd`, under ``mpiexec``): the
-    rain pattern is then scattered to the tiles, the flood maps are kept per
+    rain pattern (or each rain frame) is then scattered to the tiles, each
+    adds the sources of its tile (gauges and lines need a serial solver),
+    the flood maps are kept per
     tile, and records and maps are gathered to the root rank, which alone
     writes, so the files are those of a serial run. Every rank calls the same
     methods (they are collective).

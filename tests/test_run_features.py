@@ -480,3 +480,24 @@ def test_mpiexec_cspk_run_with_infiltration_rain_and_sources_writes_the_serial_f
     # the pump asks for 6 m3 and gets less: sources and sink limits agree across tiles
     assert budget_b[-1, COLUMN["infiltration_m3"]] > 0.0 and -6.0 < budget_b[-1, COLUMN["sources_m3"]] < 0.0
     assert budget_b[:, -1].max() < 1e-12
+
+
+@pytest.mark.skipif(MPIEXEC is None, reason="needs mpi4py and mpiexec (the 'mpi' extra)")
+@pytest.mark.mpi
+def test_mpiexec_cspk_run_refuses_gauges_naming_them(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    _write(tmp_path / "g.csv", "name,x,y\na,1,1\n")
+    config = _write(tmp_path / "run.yaml", """
+        grid: {shape: [4, 6]}
+        initial: {depth: 0.1}
+        end_time: 1.0
+        output: {gauges: g.csv}
+    """)
+    cspk = [sys.executable, "-m", "bmi_cspk", "--quiet", "run", str(config)]
+    done = subprocess.run([MPIEXEC, "-n", "2"] + cspk, capture_output=True, text=True, timeout=300,
+                          env=dict(os.environ, NUMBA_NUM_THREADS="1"))
+    assert done.returncode == 2, done.stderr[-4000:]
+    assert "output.gauges: not supported under mpiexec yet; run serially" in done.stderr
