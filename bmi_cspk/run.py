@@ -1028,11 +1028,8 @@ class RunOutputs:
 
     @property
     def paths(self) -> list[Path]:
-        """Every file written: the NetCDF, the maps, the budget."""
-        maps = [self.nc_path.parent / f"{self.prefix}{name}.tif" for name in self.map_names]
-        series = [self.nc_path.parent / f"{self.prefix}{name}.{suffix}" for name, _ in self.series
-                  for suffix in ("csv", "nc")]
-        return [self.nc_path, *maps, self.budget_path, *series]
+        """Every file written: the NetCDF, the maps, the budget, the gauge and line series."""
+        return _output_paths(self.nc_path, self.map_names, [name for name, _ in self.series])
 
     def write(self, t: float) -> None:
         """Write every output for the record at ``t`` [s] (the simulation's
@@ -1071,6 +1068,46 @@ class RunOutputs:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def _output_paths(nc_path: Path, maps: Sequence[str], series: Sequence[str]) -> list[Path]:
+    """The files :class:`RunOutputs` writes beside ``nc_path``."""
+    folder, prefix = nc_path.parent, f"{nc_path.stem}_"
+    return [nc_path, *(folder / f"{prefix}{name}.tif" for name in maps), folder / f"{prefix}budget.csv",
+            *(folder / f"{prefix}{name}.{suffix}" for name in series for suffix in ("csv", "nc"))]
+
+
+def _input_files(config) -> dict[Path, str]:
+    """The files a config reads, by the key that names them."""
+    found = {}
+
+    def add(value, key):
+        if isinstance(value, Path):
+            found[value.resolve()] = key
+
+    add(config.dem, "dem")
+    add(config.initial.value, f"initial.{config.initial.kind}")
+    add(config.manning_n, "manning_n")
+    for name, value in (config.infiltration or {}).items():
+        add(value, f"infiltration.{name}")
+    rain = config.extra.get("rain")
+    if isinstance(rain, RainSpec):
+        add(rain.raster, "rain")
+    elif isinstance(rain, RainSeriesSpec):
+        spec = rain.spec
+        named = [("rain.netcdf", spec.get("netcdf"))]
+        frames = spec.get("geotiffs")
+        for k, frame in enumerate(frames if isinstance(frames, (list, tuple)) else ()):
+            path = frame.get("path") if isinstance(frame, Mapping) else (
+                frame[1] if isinstance(frame, (list, tuple)) and len(frame) == 2 else None)
+            named.append((f"rain.geotiffs[{k}]", path))
+        for key, path in named:  # checked when the series is read; here only files to keep
+            if isinstance(path, str):
+                add(rain.base_dir / Path(path).expanduser(), key)
+    gauges = config.extra.get("output", OutputSpec()).gauges
+    add(gauges.gauges, "output.gauges")
+    add(gauges.discharge_lines, "output.discharge_lines")
+    return found
 
 
 def _signal_name(number: int) -> str:
@@ -1213,6 +1250,13 @@ def _run(config, domain, solver, extra, *, resumed, progress, on_output, stop):
         maps = tuple(MAPS) + (("infiltration",) if solver.infiltration is not None else ())
     elif "infiltration" in maps and solver.infiltration is None:
         raise error("output.maps: the infiltration map needs an infiltration law (the infiltration key)")
+    inputs = _input_files(config)
+    series_names = [name for name, given in (("gauges", output.gauges.gauges),
+                                             ("lines", output.gauges.discharge_lines)) if given]
+    for path in _output_paths(nc_path, maps, series_names):
+        if path.resolve() in inputs:
+            raise error(f"output.path: the run would write {path} over its input {inputs[path.resolve()]}; "
+                        "choose another output.path (or rename the input)")
     rain = config.extra.get("rain")
     if isinstance(rain, RainSeriesSpec):
         rain = rain.build(domain)

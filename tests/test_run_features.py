@@ -234,6 +234,43 @@ def test_raster_rain_on_another_grid_applies_the_series_volume(tmp_path):
     assert series.volume(0.0, 700.0) > 0.0
 
 
+def test_netcdf_rain_in_lon_lat_over_a_utm_dem_applies_the_series_volume(tmp_path):
+    import xarray as xr
+    from rasterio.warp import transform as warp_points
+
+    model = dem_from_array(np.zeros((5, 6)), 50.0, x0=500025.0, y0=5000025.0, crs="EPSG:32633")
+    write_geotiff(tmp_path / "dem.tif", np.zeros((5, 6)), model)
+    lon, lat = warp_points(model.crs, "EPSG:4326", [500000.0, 500300.0], [5000000.0, 5000250.0])
+    cell = 0.001
+    lons = np.arange(lon[0] - 2 * cell, lon[1] + 2 * cell, cell)
+    lats = np.arange(lat[1] + 2 * cell, lat[0] - 2 * cell, -cell)
+    frames = np.random.default_rng(3).uniform(0.0, 30.0, size=(3, lats.size, lons.size))  # mm per frame
+    times = np.datetime64("2021-07-14T06:00") + np.array([0, 240, 480]).astype("timedelta64[s]")
+    ds = xr.Dataset({"rr": (("time", "lat", "lon"), frames, {"units": "mm"})},
+                    coords={"time": ("time", times), "lat": ("lat", lats), "lon": ("lon", lons)})
+    ds["lon"].attrs.update(units="degrees_east", standard_name="longitude")
+    ds["lat"].attrs.update(units="degrees_north", standard_name="latitude")
+    ds.to_netcdf(tmp_path / "radar.nc", encoding={"time": {"units": "minutes since 2021-07-14 00:00:00"}})
+    config = _write(tmp_path / "radar.yaml", """
+        dem: dem.tif
+        rain: {netcdf: radar.nc, variable: rr, reference_time: "2021-07-14 06:02", resampling: bilinear}
+        end_time: 800.0
+        output: {interval: 400.0, maps: []}
+    """)
+    # the default output, radar.nc beside radar.yaml, is the rain's file: refused, not overwritten
+    with pytest.raises(ValueError, match="output.path: the run would write .*radar.nc over its input rain.netcdf"):
+        run_config(config, progress=False)
+    config.write_text(config.read_text().replace("maps: []", "maps: [], path: out.nc"))
+    assert main(["-q", "run", str(config)]) == 0
+    series = RainSeries.from_netcdf(tmp_path / "radar.nc", model, variable="rr", reference_time="2021-07-14 06:02",
+                                    resampling="bilinear")
+    assert series.edges[0] == -120.0  # the first frame began before the run
+    budget = _budget(tmp_path / "out_budget.csv")
+    assert series.volume(0.0, 800.0) > 0.0
+    for row in budget:
+        assert row[COLUMN["sources_m3"]] == pytest.approx(series.volume(0.0, row[0]), rel=1e-12, abs=1e-300)
+
+
 def test_rain_forms_are_one_key(tmp_path):
     config = _write(tmp_path / "bad.yaml", """
         grid: {shape: [3, 3]}
