@@ -100,7 +100,9 @@ raises a ValueError naming its key (a missing file: FileNotFoundError).
 
     * ``path``: the CF NetCDF file of depth, stage, u, v (default
       ``<config name>.nc``); relative paths are resolved against the
-      config's folder and missing folders are created;
+      config's folder and missing folders are created. A run whose outputs
+      would replace one of its input files (a rain NetCDF named like the
+      config) is refused;
     * ``interval``: seconds between records (default a tenth of
       ``end_time``); records are written at 0, every ``interval`` and at
       ``end_time``, at most :data:`MAX_RECORDS` after 0;
