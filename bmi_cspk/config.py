@@ -412,11 +412,15 @@ def _number_or_path(value: Any, key: str, folder: Path, *, minimum: float) -> fl
 def _parse_infiltration(raw: Any, folder: Path) -> dict[str, Any]:
     """The ``infiltration`` mapping with its raster paths resolved; the law's
     own rule checks the rest when the solver is built (:func:`infiltration_law`)."""
+    from bmi_cspk.core.infiltration import PARAMETER_NAMES
+
     if not isinstance(raw, Mapping) or "model" not in raw:
         raise ValueError(f"infiltration must be a mapping with a 'model' (constant, horton or green_ampt) "
                          f"and its parameters; got {raw!r}")
+    model = raw["model"]
+    parameters = PARAMETER_NAMES.get(model, ()) if isinstance(model, str) else ()
     return {name: as_path(value, f"infiltration.{name}", folder)
-            if isinstance(value, str) and name != "model" else value for name, value in raw.items()}
+            if name in parameters and isinstance(value, str) else value for name, value in raw.items()}
 
 
 def infiltration_law(config: Config, domain: DEM):
@@ -427,7 +431,7 @@ def infiltration_law(config: Config, domain: DEM):
     if config.infiltration is None:
         return None
     spec = dict(config.infiltration)
-    for name in PARAMETER_NAMES.get(spec["model"], ()):
+    for name in PARAMETER_NAMES.get(spec["model"], ()) if isinstance(spec["model"], str) else ():
         if isinstance(spec.get(name), Path):
             spec[name] = cell_field(spec[name], f"infiltration.{name}", domain, minimum=-math.inf)
     return Infiltration(spec, domain.shape, closed=domain.closed)

@@ -202,6 +202,10 @@ def test_infiltration_parameters_from_rasters(tmp_path):
     ("infiltration: {model: constant, rate: nothere.tif}", FileNotFoundError,
      "infiltration.rate: no such file"),
     ("output: {maps: [infiltration]}", ValueError, "the infiltration map needs an infiltration law"),
+    ("infiltration: {model: [constant], rate: 1}", ValueError,
+     r"infiltration\['model'\]: unknown model \['constant'\]"),
+    ("infiltration: {model: green_ampt, hydraulic_conductivity: 1e-6, suction_head: 0.1, moisture_deficit: 0.3,"
+     " ponded_head: 'yes'}", ValueError, r"infiltration\['ponded_head'\]: expected true or false"),
 ])
 def test_bad_infiltration_is_refused_naming_it(tmp_path, spec, error, message):
     config = _write(tmp_path / "bad.yaml", f"grid: {{shape: [3, 3]}}\nend_time: 1.0\n{spec}\n")
