@@ -228,9 +228,11 @@ def test_raster_rain_on_another_grid_applies_the_series_volume(tmp_path):
         dem: dem.tif
         rain: {{geotiffs: [[{frames[0][0]}, r0.tif], [{frames[1][0]}, r1.tif]], units: mm/h, end: 650.0}}
         end_time: 700.0
-        output: {{interval: 350.0, maps: []}}
+        output: {{interval: 350.0, maps: [], gauges: g.csv}}
     """)
-    assert main(["-q", "run", str(config)]) == 0
+    _write(tmp_path / "g.csv", "name,x,y\nmid,500005,4000005\n")
+    simulation, _ = run_config(config, progress=False)
+    assert {0.37, 300.37, 650.0} <= set(simulation.gauges.times.tolist())  # steps land on frame changes
     series = RainSeries.from_geotiffs(frames, model, units="mm/h", end=650.0)
     budget = _budget(tmp_path / "radar_budget.csv")
     assert budget[-1, COLUMN["sources_m3"]] == pytest.approx(series.volume(0.0, 700.0), rel=1e-12)
@@ -295,6 +297,7 @@ def test_rain_forms_are_one_key(tmp_path):
 # ------------------------------------------------------ point sources, sinks
 def test_point_sources_into_a_closed_box_store_the_hydrograph_volume(tmp_path):
     _write(tmp_path / "q.csv", "t,q\n0,0\n1.3,0.8\n4.1,0.2\n6,0\n")
+    _write(tmp_path / "g.csv", "name,x,y\nmid,2,2\n")
     config = _write(tmp_path / "box.yaml", """
         grid: {shape: [4, 5], spacing: [1.5, 1.0]}
         initial: {depth: 0.01}
@@ -302,9 +305,11 @@ def test_point_sources_into_a_closed_box_store_the_hydrograph_volume(tmp_path):
           - {name: culvert, x: 1.0, y: 2.0, discharge: {csv: q.csv}}
           - {name: breach, x: 3.0, y: 4.0, discharge: {times: [0, 2.5, 5], values: [0.3, 0.1, 0], interpolation: step}}
         end_time: 7.0
-        output: {interval: 1.0, maps: []}
+        output: {interval: 1.0, maps: [], gauges: g.csv}
     """)
     simulation, summary = run_config(config, progress=False)
+    # the gauge records every step's end: steps land on the step hydrograph's jumps
+    assert {2.5, 5.0} <= set(simulation.gauges.times.tolist())
     requested = simulation.sources.requested(0.0, 7.0)
     assert requested == pytest.approx(0.5 * 1.3 * 0.8 + 2.8 * 0.5 + 1.9 * 0.1 + 0.3 * 2.5 + 0.1 * 2.5, rel=1e-14)
     mb = summary.mass_balance
