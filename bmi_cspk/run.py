@@ -7,15 +7,18 @@ what this module returns; :mod:`bmi_cspk.demo` runs its case through it too.
 Configuration
 -------------
 The keys of :mod:`bmi_cspk.config` (``dem`` or ``grid``, ``initial``,
-``boundaries``, ``manning_n``, ``end_time``, ...; ``end_time`` is required
-here) and three more:
+``boundaries``, ``manning_n``, ``infiltration``, ``end_time``, ...;
+``end_time`` is required here) and four more: ``rain``, ``sources``,
+``output`` and ``reproject``. Unknown keys are refused, and every bad value
+raises a ValueError naming its key (a missing file: FileNotFoundError).
 
 ``rain``
-    Rainfall, one of
+    Rainfall, exactly one of these forms (:func:`parse_rain`):
 
     * a number: a uniform rate in **m/s** (``1.4e-5`` is about 50 mm/h);
-    * ``{rate: 50, units: mm/h}``: a uniform rate in the given units
-      (``m/s``, ``mm/s`` or ``mm/h``; ``units`` defaults to ``m/s``);
+    * ``{rate: 50, units: mm/h}``: a uniform rate in the given units (any
+      rain-rate unit of :func:`bmi_cspk.forcing.unit_factor`: ``m/s``,
+      ``mm/h``, ``mm/min``, ``kg m-2 s-1``...; default ``m/s``);
     * a raster path, or ``{raster: rain.tif, units: mm/h}``: a rate per cell
       (units default ``m/s``) on the model grid (same shape, cell size and
       origin as the DEM, data on every open cell, >= 0);
@@ -24,47 +27,131 @@ here) and three more:
       of the run (increasing, >= 0). ``interpolation: step`` (the default)
       holds ``rates[i]`` from ``times[i]`` to ``times[i+1]``; ``linear``
       interpolates between the points. There is no rain before ``times[0]``;
-      the last rate holds after the last time (end a storm with a rate of 0).
+      the last rate holds after the last time (end a storm with a rate of 0);
+    * ``{netcdf: radar.nc, variable: rr, units: mm/h, reference_time:
+      "2021-07-14 00:00", end: "2021-07-14 06:00", crs: EPSG:4326,
+      resampling: average}`` or ``{geotiffs: [[0, r0.tif], [300, r1.tif]],
+      units: mm/h, end: 600}``: a raster time series (radar, a weather
+      model) on any grid and CRS, regridded onto the DEM once per frame with
+      its volume kept (:mod:`bmi_cspk.io.rain`; only ``netcdf`` or
+      ``geotiffs`` is required). Frame ``k`` holds from its time to the
+      next; there is no rain before the first frame or after ``end``.
 
     The rain is the solver's ``source`` (m/s), set before every step: steps
-    never straddle a time of the series, and a linear series is sampled at
-    the middle of each step. That step's length is forecast: the previous
-    step's if it was a free CFL step (the state has moved one step since),
-    else the solver's stable step now (exact). The rain volume is therefore
-    exact for constant and step rain and exact to that forecast for linear
-    rain; the volume budget counts the rain actually applied.
+    never straddle a time of the series or a frame change, and a linear
+    series is sampled at the middle of each step. That step's length is
+    forecast: the previous step's if it was a free CFL step (the state has
+    moved one step since), else the solver's stable step now (exact; exact
+    always in a run with ``sources`` or hydrograph boundaries, whose steps
+    are set before they are taken). The rain volume is therefore exact for
+    constant, step and raster rain (the budget's sources equal
+    ``RainSeries.volume(0, t)`` to round-off) and exact to that forecast for
+    linear rain; the volume budget counts the rain actually applied.
+
+    *Before the first time.* Rain starts at the first time of its series
+    (the hyetograph's ``times[0]``, the first frame) and a raster series
+    ends at its ``end``: rain is a flux whose absent value is 0, and a radar
+    series does not repeat its frames. The hydrographs of ``sources`` and of
+    boundary values (:class:`bmi_cspk.forcing.Hydrograph`) hold their end
+    values instead, as HEC-RAS and TUFLOW do: a level boundary must have a
+    value at every time. A source that should start later begins with a 0.
+``sources``
+    Point sources and sinks (:mod:`bmi_cspk.sources`): a culvert outfall, a
+    pump, a breach::
+
+        sources:
+          - {name: culvert, x: 512310.5, y: 4620115.0, discharge: {csv: culvert.csv, units: l/s}}
+          - {name: pump, x: 512400.0, y: 4620090.0, discharge: -0.25}
+
+    ``x, y`` in the DEM's CRS (the cell that holds the point, as for gauges;
+    a point outside the grid or in a closed cell is refused), ``discharge``
+    in m3/s (> 0 in, < 0 out): a number or a hydrograph spec
+    (:func:`bmi_cspk.forcing.parse_series`: ``{value, units}``, ``{csv,
+    column, units, time_units, time_origin, interpolation}``, ``{times,
+    values, ...}``). Each step adds the mean discharge over the step per
+    cell area to the cell's source, on top of the rain, and steps never
+    straddle a jump of a step hydrograph, so the volume is the hydrograph's
+    integral to round-off. A sink takes at most the water its cell holds:
+    the budget books what was taken. Under ``mpiexec`` each rank adds the
+    sources of its tile.
+``boundaries`` (hydrographs)
+    Beside numbers, a side's ``discharge`` (m2/s into the domain), ``depth``
+    or ``stage`` value may be a hydrograph spec::
+
+        boundaries:
+          west: {discharge: {csv: inflow.csv, units: m2/s, time_units: h}}
+          east: {stage: {times: [0, 3600], values: [1.2, 1.8]}}
+
+    Every value of the series must be one the side accepts (a discharge >=
+    0, a depth >= 0). Before each step the driver sets the side
+    (``CsphTvd.set_boundary``) to the series' mean over the step (for a
+    linear series within one piece, its value at the step's middle), and
+    steps never straddle a jump of a step series. The budget books the
+    boundary flow the solver computes. ``cspk run`` only: a BMI run refuses
+    hydrograph boundaries.
+``infiltration``
+    The config's infiltration law (see :mod:`bmi_cspk.config`), e.g.
+    ``{model: green_ampt, hydraulic_conductivity: ks.tif, suction_head:
+    0.11, moisture_deficit: 0.3}``. Its cumulative depth is the map
+    ``infiltration``, and the budget's ``infiltration`` column the volume
+    taken into the ground.
 ``output``
     ``{path: out.nc, interval: 60.0, maps: [max_depth, hazard], wet_threshold: 0.01}``:
 
     * ``path``: the CF NetCDF file of depth, stage, u, v (default
       ``<config name>.nc``); relative paths are resolved against the
-      config's folder and missing folders are created;
+      config's folder and missing folders are created. A run whose outputs
+      would replace one of its input files (a rain NetCDF named like the
+      config) is refused;
     * ``interval``: seconds between records (default a tenth of
       ``end_time``); records are written at 0, every ``interval`` and at
       ``end_time``, at most :data:`MAX_RECORDS` after 0;
-    * ``maps``: the flood maps written as GeoTIFFs ``<path stem>_<name>.tif``
+    * ``maps``: the maps written as GeoTIFFs ``<path stem>_<name>.tif``
       beside the NetCDF file, any of ``max_depth``, ``max_speed``,
-      ``arrival_time``, ``final_depth``, ``hazard`` (default all; ``[]`` for
-      none). Maps are updated after **every** step, so maxima and arrival
-      times are exact to the step, not sampled at output times, and written
-      at every record (tagged ``time_s``);
+      ``arrival_time``, ``final_depth``, ``hazard`` and ``infiltration``
+      (the cumulative infiltration depth [m]; needs the ``infiltration``
+      key) (default all the flood maps, and ``infiltration`` in a run with
+      infiltration; ``[]`` for none). Flood maps are updated after **every**
+      step, so maxima and arrival times are exact to the step, not sampled
+      at output times, and all maps are written at every record (tagged
+      ``time_s``);
     * ``wet_threshold``: depth (m) above which a cell counts as flooded for
       ``arrival_time`` (default 0.01).
-
     * ``checkpoint``: ``{interval: 3600, keep: 2}`` writes restart files
       ``<path stem>_checkpoint_<record>.npz`` beside the NetCDF file (see
       below); ``interval`` is in model seconds (> 0, required), ``keep`` the
       number of newest files kept (default 2). Checkpoints are taken at output
       records, so they do not change the steps: at the first record at least
       ``interval`` after the previous checkpoint (none at ``end_time``).
+    * ``gauges: gauges.csv`` (columns ``name, x, y`` in the DEM's CRS):
+      depth, stage, u and v at each point, written to ``<path
+      stem>_gauges.csv`` and the CF ``timeSeries`` NetCDF ``<path
+      stem>_gauges.nc``; ``gauge_sampling: cell`` (default: the cell that
+      holds the point) or ``bilinear``;
+    * ``discharge_lines: lines.geojson`` (or a CSV ``name, x, y``, the rows
+      of a name one polyline): the discharge [m3/s] through each line,
+      positive from its left to its right, from the face fluxes, and the
+      volume through it so far, to ``<path stem>_lines.csv`` and
+      ``<path stem>_lines.nc`` (:mod:`bmi_cspk.gauges`);
+    * ``gauge_interval: 10.0``: seconds between the records of both (steps
+      land on them); default every step.
 
-    The volume budget at each record goes to ``<path stem>_budget.csv``,
-    rewritten at every record like the maps (:class:`RunOutputs`).
+    Gauges and lines are updated after every step and their files rewritten
+    whole at every record, like the maps; a resumed run restores their
+    series from the checkpoint, so its files equal the uninterrupted run's.
+    Serial runs only (not under ``mpiexec`` yet).
+
+    The volume budget at each record goes to ``<path stem>_budget.csv``
+    (columns :data:`BUDGET_COLUMNS`: time, storage, sources, boundary
+    inflow and outflow, infiltration, external edits [m3] and the relative
+    closure error), rewritten at every record like the maps
+    (:class:`RunOutputs`).
 ``reproject``
     ``utm`` warps a DEM in geographic degrees (or in another CRS) to the
     WGS 84 UTM zone of its centre (see :func:`bmi_cspk.io.read_dem`).
-    Raster fields (``initial``, ``manning_n``, ``rain``) must already be on
-    the model grid.
+    Raster fields (``initial``, ``manning_n``, infiltration parameters,
+    ``rain`` rasters) must already be on the model grid; raster rain series
+    are regridded.
 
 Hot start
 ---------
@@ -74,9 +161,11 @@ extras): the solver (state, bed, inputs, options, clock, budget) comes from
 the file, the config gives the rain (read at the checkpoint's time on: the
 series' position follows from the clock), the outputs and ``end_time``
 (which may be later than before). The flood-map accumulators, the budget
-rows and the record position are restored, and the NetCDF file's records up
-to the checkpoint are kept (copied into the new file), so every output
-equals that of the uninterrupted run bit for bit. The config's grid
+rows, the gauge and discharge-line series and the record position are
+restored, and the NetCDF file's records up to the checkpoint are kept
+(copied into the new file), so every output equals that of the
+uninterrupted run bit for bit (the gauge and line files too; a run with
+gauges cannot resume from a checkpoint of a run without them). The config's grid
 must have the checkpoint's shape and its record times up to the checkpoint
 must be the checkpoint's. Under ``mpiexec`` the root rank reads the file
 and the tiles take over the whole-grid state; a checkpoint holds the whole
@@ -110,17 +199,26 @@ from bmi_cspk.config import (
     load_domain,
 )
 from bmi_cspk.core.solver import CsphTvd, landing_step, read_checkpoint_extra
+from bmi_cspk.core.specs import spec_kind
+from bmi_cspk.forcing import TIME_TOLERANCE, unit_factor
+from bmi_cspk.gauges import GAUGE_OUTPUT_KEYS, GaugeOutputSpec, build_gauge_outputs, parse_gauge_output
 from bmi_cspk.io import DEM, FloodMaps, NetCDFWriter, write_geotiff
 from bmi_cspk.io.atomic import replaced_atomically
 from bmi_cspk.io.maps import MAPS
+from bmi_cspk.io.rain import RAIN_SERIES_KINDS, RainSeries, parse_rain_series
 from bmi_cspk.parallel.launch import mpi_world_size
+from bmi_cspk.sources import PointSources, parse_sources
 
 __all__ = [
+    "BUDGET_COLUMNS",
     "EXTRA_KEYS",
     "MAX_RECORDS",
+    "RAIN_KINDS",
+    "RUN_MAPS",
     "CheckpointSpec",
     "Checkpoints",
     "OutputSpec",
+    "RainSeriesSpec",
     "RainSpec",
     "RunOutputs",
     "RunSummary",
@@ -133,27 +231,32 @@ __all__ = [
     "run_config",
 ]
 
-#: Factors from the accepted rain units to m/s.
-RAIN_UNITS = {"m/s": 1.0, "mm/s": 1.0e-3, "mm/h": 1.0e-3 / 3600.0}
 RAIN_INTERPOLATIONS = ("step", "linear")
-RAIN_KEYS = ("rate", "raster", "times", "rates", "units", "interpolation")
-OUTPUT_KEYS = ("path", "interval", "maps", "wet_threshold", "checkpoint")
+#: The forms of the ``rain`` key and the keys that go with each.
+RAIN_KINDS = {
+    "rate": ("units",),
+    "raster": ("units",),
+    "times": ("rates", "units", "interpolation"),
+    **RAIN_SERIES_KINDS,
+}
+RAIN_KEYS = ("rate", "raster", "times", "rates", "netcdf", "geotiffs", "units", "interpolation", "variable",
+             "reference_time", "end", "crs", "resampling")
+OUTPUT_KEYS = ("path", "interval", "maps", "wet_threshold", "checkpoint", *GAUGE_OUTPUT_KEYS)
 CHECKPOINT_KEYS = ("interval", "keep")
 #: Columns of the volume budget (``Simulation.budget``, ``*_budget.csv``), all m3 but the last.
 BUDGET_COLUMNS = ("time_s", "storage_m3", "sources_m3", "boundary_inflow_m3",
-                  "boundary_outflow_m3", "closure_error")
+                  "boundary_outflow_m3", "infiltration_m3", "external_edits_m3", "closure_error")
+#: The maps ``output.maps`` may name: the flood maps and the cumulative infiltration depth.
+RUN_MAPS = {**MAPS, "infiltration": "cumulative infiltration depth [m]"}
 #: The most records (NetCDF time steps, budget rows) a run may take: each one writes every output.
 MAX_RECORDS = 100_000
-# Two times closer than this fraction of the larger (or than this many seconds
-# near 0) are the same time: s.time + (t - s.time) can miss t by an ulp.
-_TIME_TOLERANCE = 1e-9
 # The progress bar's postfix (which costs a volume sum) is refreshed at most this often [s].
 _PROGRESS_REFRESH = 0.25
 
 
 
 def _reached(now: float, target: float) -> bool:
-    return target - now <= _TIME_TOLERANCE * max(1.0, abs(target))
+    return target - now <= TIME_TOLERANCE * max(1.0, abs(target))
 
 
 # ---------------------------------------------------------------- config extras
@@ -176,11 +279,11 @@ class RainSpec:
     def rate(self, t: float) -> float:
         """The rate factor at time ``t`` [s]."""
         times = self.times
-        if t < times[0] - _TIME_TOLERANCE * max(1.0, abs(times[0])):
+        if t < times[0] - TIME_TOLERANCE * max(1.0, abs(times[0])):
             return 0.0
         if self.interpolation == "linear":
             return float(np.interp(t, times, self.rates))
-        index = int(np.searchsorted(times, t + _TIME_TOLERANCE * max(1.0, abs(t)), "right")) - 1
+        index = int(np.searchsorted(times, t + TIME_TOLERANCE * max(1.0, abs(t)), "right")) - 1
         return self.rates[index]
 
     def next_change(self, t: float) -> float:
@@ -191,31 +294,40 @@ class RainSpec:
         return math.inf
 
 
-def parse_rain(value: Any, key: str, base_dir: Path) -> RainSpec:
-    """Parse the ``rain`` key (see the module docstring) into a :class:`RainSpec`."""
+@dataclass(frozen=True)
+class RainSeriesSpec:
+    """A rain ``netcdf`` or ``geotiffs`` series as the config gives it; read
+    onto the model grid by :meth:`build` (:func:`bmi_cspk.io.rain.parse_rain_series`)."""
+
+    spec: Mapping[str, Any]
+    base_dir: Path
+    key: str = "rain"
+
+    def build(self, domain: DEM) -> RainSeries:
+        """The :class:`~bmi_cspk.io.rain.RainSeries` regridded onto ``domain``."""
+        return parse_rain_series(dict(self.spec), domain, self.base_dir, self.key)
+
+
+def parse_rain(value: Any, key: str, base_dir: Path) -> RainSpec | RainSeriesSpec:
+    """Parse the ``rain`` key (see the module docstring): a :class:`RainSpec`,
+    or a :class:`RainSeriesSpec` for the raster time series. Exactly one form
+    (:data:`RAIN_KINDS`), then its units (any rain-rate unit of
+    :func:`bmi_cspk.forcing.unit_factor`)."""
     if isinstance(value, (str, Path)):
         return RainSpec((0.0,), (1.0,), raster=as_path(value, key, base_dir))
     if not isinstance(value, Mapping):
         return RainSpec((0.0,), (as_number(value, key, minimum=0.0),))
     check_keys(value, RAIN_KEYS, key)
-    kinds = [name for name in ("rate", "raster", "times") if name in value]
-    if len(kinds) != 1:
-        raise ValueError(f"{key} must give exactly one of 'rate', 'raster' and 'times' "
-                         f"(with 'rates'); got {', '.join(value) or 'nothing'}")
-    units = value.get("units", "m/s")
-    if units not in RAIN_UNITS:
-        raise ValueError(f"{key}.units must be one of {', '.join(RAIN_UNITS)}; got {units!r}")
-    factor = RAIN_UNITS[units]
-    (kind,) = kinds
-    if kind != "times":
-        for name in ("rates", "interpolation"):
-            if name in value:
-                raise ValueError(f"{key}.{name} goes with {key}.times, not with {key}.{kind}")
-        if kind == "raster":
-            return RainSpec((0.0,), (factor,), raster=as_path(value["raster"], f"{key}.raster",
-                                                              base_dir))
+    kind = spec_kind(value, RAIN_KINDS, key, hint=" (with 'rates')")
+    if kind in RAIN_SERIES_KINDS:
+        if kind == "netcdf":  # a missing file is named now, before the grid is read
+            as_path(value["netcdf"], f"{key}.netcdf", base_dir)
+        return RainSeriesSpec(dict(value), base_dir, key)
+    factor = unit_factor(value.get("units", "m/s"), "rate", f"{key}.units")
+    if kind == "raster":
+        return RainSpec((0.0,), (factor,), raster=as_path(value["raster"], f"{key}.raster", base_dir))
+    if kind == "rate":
         return RainSpec((0.0,), (factor * as_number(value["rate"], f"{key}.rate", minimum=0.0),))
-
     if "rates" not in value:
         raise ValueError(f"{key}.times needs {key}.rates, one rate per time")
     times, rates = (_number_list(value[name], f"{key}.{name}") for name in ("times", "rates"))
@@ -253,14 +365,17 @@ class CheckpointSpec:
 @dataclass(frozen=True)
 class OutputSpec:
     """Outputs of a run: NetCDF ``path`` and record ``interval`` [s] (None:
-    the defaults of :func:`run_config`), the flood ``maps`` to write, the
-    ``wet_threshold`` [m] of the arrival time and the ``checkpoint`` files."""
+    the defaults of :func:`run_config`), the ``maps`` to write (None: the
+    flood maps, and the infiltration map of a run with infiltration), the
+    ``wet_threshold`` [m] of the arrival time, the ``checkpoint`` files and
+    the ``gauges`` and discharge lines."""
 
     path: Path | None = None
     interval: float | None = None
-    maps: tuple[str, ...] = tuple(MAPS)
+    maps: tuple[str, ...] | None = None
     wet_threshold: float = 0.01
     checkpoint: CheckpointSpec | None = None
+    gauges: GaugeOutputSpec = GaugeOutputSpec()
 
 
 def parse_output(value: Any, key: str, base_dir: Path) -> OutputSpec:
@@ -280,17 +395,20 @@ def parse_output(value: Any, key: str, base_dir: Path) -> OutputSpec:
         maps = value["maps"]
         if not isinstance(maps, (list, tuple)):
             raise ValueError(f"{key}.maps must be a list of map names from "
-                             f"{', '.join(MAPS)}; got {maps!r}")
+                             f"{', '.join(RUN_MAPS)}; got {maps!r}")
         for name in maps:
-            if name not in MAPS:
+            if name not in RUN_MAPS:
                 raise ValueError(f"{key}.maps: unknown map {name!r}; choose from "
-                                 f"{', '.join(MAPS)}")
+                                 f"{', '.join(RUN_MAPS)}")
         spec["maps"] = tuple(dict.fromkeys(maps))
     if "wet_threshold" in value:
         spec["wet_threshold"] = as_number(value["wet_threshold"], f"{key}.wet_threshold",
                                           minimum=0.0)
     if "checkpoint" in value:
         spec["checkpoint"] = _parse_checkpoint(value["checkpoint"], f"{key}.checkpoint")
+    gauges = {name: item for name, item in value.items() if name in GAUGE_OUTPUT_KEYS}
+    if gauges:
+        spec["gauges"] = parse_gauge_output(gauges, key, base_dir)
     return OutputSpec(**spec)
 
 
@@ -315,6 +433,7 @@ def parse_reproject(value: Any, key: str, base_dir: Path) -> str | None:
 #: The keys ``cspk run`` adds to :func:`bmi_cspk.config.load_config`.
 EXTRA_KEYS: Mapping[str, Callable[[Any, str, Path], Any]] = {
     "rain": parse_rain,
+    "sources": parse_sources,
     "output": parse_output,
     "reproject": parse_reproject,
 }
@@ -327,7 +446,7 @@ def record_times(end_time: float, interval: float) -> list[float]:
     Raises a ValueError naming ``output.interval`` when they would be more
     than :data:`MAX_RECORDS` (an interval of 1e-9 s would make billions).
     """
-    count = end_time / interval * (1.0 + _TIME_TOLERANCE)
+    count = end_time / interval * (1.0 + TIME_TOLERANCE)
     if not count < MAX_RECORDS + 1:  # at most MAX_RECORDS after t = 0; also refuses inf and NaN
         raise ValueError(f"output.interval {interval:g} s makes {count:.3g} records up to end_time "
                          f"{end_time:g} s, more than the {MAX_RECORDS} allowed; choose an interval of "
@@ -340,35 +459,93 @@ def record_times(end_time: float, interval: float) -> list[float]:
 
 
 class _RainForcing:
-    """Writes a :class:`RainSpec` into a solver's ``source`` before each step."""
+    """Writes a :class:`RainSpec` into a source field before each step."""
 
-    def __init__(self, spec: RainSpec, domain: DEM):
+    def __init__(self, spec: RainSpec, domain: DEM, solver):
         self.spec = spec
-        if spec.raster is None:
-            self.pattern = np.where(domain.closed, 0.0, 1.0)
-        else:
-            self.pattern = cell_field(spec.raster, "rain", domain, minimum=0.0)
+        pattern = None
+        if not hasattr(solver, "gather") or solver.comm.rank == solver.root:
+            pattern = (np.where(domain.closed, 0.0, 1.0) if spec.raster is None
+                       else cell_field(spec.raster, "rain", domain, minimum=0.0))
+        self.pattern = solver.scatter(pattern) if hasattr(solver, "gather") else pattern
         self._applied = None
 
     def next_change(self, t: float) -> float:
         return self.spec.next_change(t)
 
-    def apply(self, solver, limit: float, cfl_known: bool) -> None:
-        """Set the source for the next step, which is at most ``limit`` long.
-
-        A linear series is sampled at the middle of the step: its length is
-        what ``step(until=...)`` makes of the stable step (``landing_step``),
-        the stable step being the previous step's when that one was a free CFL
-        step (``cfl_known``), else the solver's stable step now.
-        """
+    def apply(self, solver, out: np.ndarray, limit: float, cfl_known: bool, step: float | None = None) -> None:
+        """Set ``out`` to the rain of the next step, which is at most ``limit``
+        long; a linear series is sampled at the middle of the step. Its length
+        is ``step`` when the driver has set it, else what ``step(until=...)``
+        makes of the stable step (``landing_step``), the stable step being the
+        previous step's when that one was a free CFL step (``cfl_known``),
+        else the solver's stable step now."""
         moment = solver.time
         if self.spec.interpolation == "linear":
-            predicted = solver.last_dt if cfl_known else solver.stable_dt()
-            moment += 0.5 * landing_step(predicted, limit)
+            if step is None:
+                step = landing_step(solver.last_dt if cfl_known else solver.stable_dt(), limit)
+            moment += 0.5 * step
         rate = self.spec.rate(moment)
         if rate != self._applied:
-            np.multiply(self.pattern, rate, out=solver.source)
+            np.multiply(self.pattern, rate, out=out)
             self._applied = rate
+
+
+class _RainSeriesForcing:
+    """Writes a :class:`~bmi_cspk.io.rain.RainSeries` frame into a source field
+    before each step; steps never straddle a frame change (``next_change``).
+
+    Every rank of a decomposed run holds the series (its frame times); the
+    root rank regrids each frame and scatters it to the tiles.
+    """
+
+    def __init__(self, series: RainSeries, solver):
+        self.series = series
+        self.tiled = hasattr(solver, "gather")
+        self._whole = np.zeros(series.shape) if self.tiled else None
+        self._frame = None
+
+    def next_change(self, t: float) -> float:
+        return self.series.next_change(t)
+
+    def apply(self, solver, out: np.ndarray, limit: float, cfl_known: bool, step: float | None = None) -> None:
+        """Set ``out`` to the frame that holds the solver's time (the step, at
+        most ``limit`` long, ends at the next frame change at the latest)."""
+        frame = self.series.frame_index(solver.time)
+        if frame == self._frame:
+            return
+        if self.tiled:
+            root = solver.comm.rank == solver.root
+            if root:
+                self.series.rate_at(solver.time, self._whole)
+            np.copyto(out, solver.scatter(self._whole if root else None))
+        else:
+            self.series.rate_at(solver.time, out)
+        self._frame = frame
+
+
+class _BoundarySeries:
+    """Sets the hydrograph values of the boundaries (``boundaries.<side>.<key>``
+    given as a series) with ``set_boundary`` before each step: each value is
+    the series' mean over the step (for a linear series within one piece, its
+    value at the step's middle)."""
+
+    def __init__(self, boundaries: Mapping[str, Any], series: Mapping[str, Mapping[str, Any]]):
+        self.boundaries = {side: dict(boundaries[side]) for side in series}
+        self.series = series
+
+    def next_change(self, t: float) -> float:
+        return min((h.next_change(t) for values in self.series.values() for h in values.values()),
+                   default=math.inf)
+
+    def apply(self, solver, t0: float, t1: float) -> None:
+        for side, values in self.series.items():
+            spec = self.boundaries[side]
+            for name, hydrograph in values.items():
+                mean = hydrograph.mean(t0, t1)
+                # a mean of values >= 0 may come out an ulp below 0 (a difference of integrals)
+                spec[name] = mean if name == "stage" else max(mean, 0.0)
+            solver.set_boundary(side, spec)
 
 
 @dataclass
@@ -405,7 +582,7 @@ class RunSummary:
         """The summary as text lines."""
         budget = self.mass_balance
         expected = (budget["initial"] + budget["sources"] + budget["boundary_inflow"]
-                    - budget["boundary_outflow"])
+                    - budget["boundary_outflow"] - budget["infiltration"] + budget["external_edits"])
         ny, nx = self.shape
         lines = [
             f"  grid            {nx} x {ny} cells of {self.dx:g} x {self.dy:g} m "
@@ -414,7 +591,9 @@ class RunSummary:
             f"(dt {self.dt_range[0]:.3g} .. {self.dt_range[1]:.3g} s)",
             f"  volume budget   initial {budget['initial']:.6g} + sources {budget['sources']:.6g}"
             f" + inflow {budget['boundary_inflow']:.6g} - outflow "
-            f"{budget['boundary_outflow']:.6g} = {expected:.6g} m3",
+            f"{budget['boundary_outflow']:.6g} - infiltration {budget['infiltration']:.6g}"
+            + (f" + external edits {budget['external_edits']:.6g}" if budget["external_edits"] else "")
+            + f" = {expected:.6g} m3",
             f"                  stored {budget['storage']:.6g} m3, relative closure error "
             f"{budget['closure_error']:.1e}",
             f"  max depth       {self.max_depth:.3f} m at x = {self.max_depth_at[0]:.1f}, "
@@ -433,34 +612,66 @@ class RunSummary:
 
 
 class Simulation:
-    """Runs a solver to ``end_time`` with rain, NetCDF records and flood maps.
+    """Runs a solver to ``end_time`` with rain, point sources, hydrograph
+    boundaries, NetCDF records, flood maps, gauges and discharge lines.
 
     Records (volume budget, the files of :class:`RunOutputs`, ``on_output``
     callbacks) are taken at 0, every ``interval`` seconds and at ``end_time``;
-    the steps land on those times exactly. The flood maps are updated after
-    every step. A stop request (see :meth:`run`) ends the run after the
-    current step with one more record, at the time reached.
+    the steps land on those times exactly. The flood maps, the ``gauges`` and
+    the discharge ``lines`` (:mod:`bmi_cspk.gauges`) are updated after every
+    step, and the steps land on the gauges' record times too. Before each
+    step the ``rain`` (a :class:`RainSpec` or a
+    :class:`~bmi_cspk.io.rain.RainSeries`) and the point ``sources``
+    (:class:`~bmi_cspk.sources.PointSources`) are written into the solver's
+    source field and the ``boundary_series`` (``{side: {key: Hydrograph}}``,
+    on top of the specs ``boundaries``) set; no step straddles a change of
+    any of them. With sources or boundary series each step's end is fixed
+    first, so that they apply their mean over the step exactly. A stop
+    request (see :meth:`run`) ends the run after the current step with one
+    more record, at the time reached.
 
     ``solver`` may be one rank's tile of a decomposed run
     (:class:`bmi_cspk.parallel.DistributedCsphTvd`, under ``mpiexec``): the
-    rain pattern is then scattered to the tiles, the flood maps are kept per
+    rain pattern (or each rain frame) is then scattered to the tiles, each
+    adds the sources of its tile (gauges and lines need a serial solver),
+    the flood maps are kept per
     tile, and records and maps are gathered to the root rank, which alone
     writes, so the files are those of a serial run. Every rank calls the same
     methods (they are collective).
     """
 
     def __init__(self, solver, domain: DEM, *, end_time: float, interval: float,
-                 rain: RainSpec | None = None, wet_threshold: float = 0.01):
+                 rain: RainSpec | RainSeries | None = None, wet_threshold: float = 0.01,
+                 gauges=None, lines=None, sources: PointSources | None = None,
+                 boundaries: Mapping[str, Any] | None = None,
+                 boundary_series: Mapping[str, Mapping[str, Any]] | None = None):
         self.solver = solver
         self.domain = domain
         self.end_time = float(end_time)
         self.output_times = record_times(self.end_time, interval)
         self.tiled = hasattr(solver, "gather")
         self.is_root = not self.tiled or solver.comm.rank == solver.root
-        self.rain = None if rain is None else _RainForcing(rain, domain)
-        if self.rain is not None and self.tiled:
-            self.rain.pattern = solver.scatter(self.rain.pattern if self.is_root else None)
+        if self.tiled and (gauges is not None or lines is not None):
+            raise ValueError("gauges and discharge lines need a serial solver, not a tile")
+        if self.tiled and sources is not None:
+            sources = sources.on_tile(solver.tile.rows, solver.tile.cols)
+        if rain is None:
+            self.rain = None
+        elif isinstance(rain, RainSeries):
+            self.rain = _RainSeriesForcing(rain, solver)
+        else:
+            self.rain = _RainForcing(rain, domain, solver)
+        #: The gauges and discharge lines (:mod:`bmi_cspk.gauges`) updated after every step, or None.
+        self.gauges, self.lines = gauges, lines
+        #: The point sources and sinks (:class:`bmi_cspk.sources.PointSources`), or None.
+        self.sources = sources
+        self.boundary_series = (_BoundarySeries(boundaries, boundary_series) if boundary_series else None)
+        # point sources and hydrograph boundaries take their mean over the step: its end is set first
+        self._exact_steps = sources is not None or self.boundary_series is not None
+        # with point sources the rain goes to a field of its own, the source being rain plus points
+        self._rain_field = np.zeros(solver.shape) if sources is not None and self.rain is not None else None
         self.maps = FloodMaps(solver.shape, solver.closed, wet_threshold=wet_threshold)
+        self._limit_functions = self._limits()
         self._budget_rows: list[list[float]] = []
         # the budget CSV so far, each row formatted once (the file is rewritten at every record)
         self._budget_csv = bytearray(",".join(BUDGET_COLUMNS).encode() + b"\n")
@@ -493,7 +704,7 @@ class Simulation:
     def _record(self, t: float, outputs, on_output) -> None:
         mb = self.solver.mass_balance
         row = [t, mb["storage"], mb["sources"], mb["boundary_inflow"], mb["boundary_outflow"],
-               mb["closure_error"]]
+               mb["infiltration"], mb["external_edits"], mb["closure_error"]]
         self._budget_rows.append(row)
         if outputs is not None:
             outputs.write(t)
@@ -507,19 +718,54 @@ class Simulation:
         self.stopped_by = int(self.solver._global_max(float(stop())))
         return self.stopped_by > 0
 
+    def _limits(self):
+        """What caps the steps: record times of gauges and lines, changes of the forcing."""
+        limits = [self.rain, self.sources, self.boundary_series]
+        limits = [item.next_change for item in limits if item is not None]
+        return limits + [item.next_time for item in (self.gauges, self.lines) if item is not None]
+
+    def _landing_time(self, stop: float) -> float:
+        """The end of the next step, no later than ``stop``: where ``step(until=...)``
+        lands with the solver's stable step now (``landing_step``), moved down
+        by ulps if ``t + tau`` rounds up past the stable step, so that the step
+        taken is exactly ``[t, returned time]``."""
+        s = self.solver
+        t, stable = s.time, s.stable_dt()
+        tau = landing_step(stable, stop - t)
+        if tau == stop - t:
+            return stop
+        end = t + tau
+        while end - t > stable:
+            end = math.nextafter(end, t)
+        return end
+
     def _step(self, target: float) -> None:
         s = self.solver
-        stop = target
+        t = s.time
+        stop = min([target, *(limit(t) for limit in self._limit_functions)])
+        until = self._landing_time(stop) if self._exact_steps else stop
         if self.rain is not None:
-            stop = min(stop, self.rain.next_change(s.time))
-            self.rain.apply(s, stop - s.time, self._cfl_known)
-        limit = stop - s.time
-        dt = s.step(until=stop)
+            out = s.source if self._rain_field is None else self._rain_field
+            self.rain.apply(s, out, until - t, self._cfl_known, until - t if self._exact_steps else None)
+        if self.sources is not None:
+            self.sources.apply(s.source, t, until, self._rain_field)
+        if self.boundary_series is not None:
+            self.boundary_series.apply(s, t, until)
+        limit = until - t
+        dt = s.step(until=until)
         # a step shorter than its limit took the CFL step, a forecast of the next one
         self._cfl_known = dt < limit
         self._dt_range = [min(self._dt_range[0], dt), max(self._dt_range[1], dt)]
         u, v = self.velocity()
         self.maps.update(s.time, s.depth, u, v)
+        self._observe(u, v)
+
+    def _observe(self, u, v) -> None:
+        """Update the gauges and discharge lines after a step (or at the start)."""
+        if self.gauges is not None:
+            self.gauges.update(self.solver, velocity=(u, v))
+        if self.lines is not None:
+            self.lines.update(self.solver)
 
     def run(self, *, outputs: RunOutputs | None = None, progress: bool | None = None,
             on_output: Callable[[Simulation, float], None] | None = None,
@@ -545,6 +791,7 @@ class Simulation:
         if not self._budget_rows:
             u, v = self.velocity()
             self.maps.update(s.time, s.depth, u, v)
+            self._observe(u, v)
             self._record(self.output_times[0], outputs, on_output)
         disable = {True: False, None: None, False: True}[progress]  # None: only on a terminal
         disable = disable if self.is_root else True
@@ -606,6 +853,9 @@ class Simulation:
             "record_times": np.array(self.output_times[:len(self._budget_rows)]),
             "run": np.array([*self._dt_range, float(self._cfl_known)]),
         })
+        for prefix, series in (("gauges.", self.gauges), ("lines.", self.lines)):
+            if series is not None:
+                extra.update(series.state(prefix))
         return extra
 
     def restore(self, extra: Mapping[str, np.ndarray] | None) -> None:
@@ -626,6 +876,18 @@ class Simulation:
             raise error(f"the checkpoint's record times ({done} from {times[0]:g} to {times[-1]:g} s) "
                         "are not this config's (output.interval and end_time must give the same "
                         "records up to the checkpoint)")
+        if small["budget_rows"].shape[1:] != (len(BUDGET_COLUMNS),):
+            raise error(f"the checkpoint's budget has {small['budget_rows'].shape[1]} columns, this version's "
+                        f"{len(BUDGET_COLUMNS)} ({', '.join(BUDGET_COLUMNS)}): resume with the version that "
+                        "wrote it")
+        for prefix, series, key in (("gauges.", self.gauges, "output.gauges"),
+                                    ("lines.", self.lines, "output.discharge_lines")):
+            if series is None:
+                continue
+            if f"{prefix}time" not in small:
+                raise error(f"{key}: the checkpoint holds no {key.split('.')[1].replace('_', ' ')} records "
+                            "(its run had none); resume with the config it was written with")
+            series.restore(small, prefix)
         self._budget_rows = [list(row) for row in small["budget_rows"]]
         dt_min, dt_max, cfl_known = (float(v) for v in small["run"])
         self._dt_range = [dt_min, dt_max]
@@ -649,13 +911,18 @@ class Simulation:
         """Write the flood maps ``names`` as ``<directory>/<prefix><name>.tif``,
         each replaced whole (written beside, then renamed) and tagged
         ``time_s``: ``time`` [s], by default that of the maps' last update."""
-        maps = [self.whole(getattr(self.maps, name)) for name in names]
+        maps = [self.whole(self._map(name)) for name in names]
         if not self.is_root:
             return []
         tags = {"time_s": repr(self.maps.time if time is None else float(time))}
         return [write_geotiff(directory / f"{prefix}{name}.tif", array, self.domain,
-                              description=MAPS[name], tags=tags)
+                              description=RUN_MAPS[name], tags=tags)
                 for name, array in zip(names, maps)]
+
+    def _map(self, name: str) -> np.ndarray:
+        if name == "infiltration":
+            return self.solver.infiltration.cumulative
+        return getattr(self.maps, name)
 
     def write_budget(self, path: Path) -> Path:
         """Write the volume budget of each record as CSV, replacing ``path``
@@ -738,8 +1005,10 @@ class RunOutputs:
     """The files of a run, all brought up to date at every record by :meth:`write`.
 
     ``<nc_path>`` (the NetCDF, see :class:`~bmi_cspk.io.NetCDFWriter`) gets
-    the record appended; the flood maps ``<stem>_<name>.tif`` (tagged with
-    their time) and ``<stem>_budget.csv`` are rewritten, each replaced whole.
+    the record appended; the maps ``<stem>_<name>.tif`` (tagged with their
+    time), ``<stem>_budget.csv`` and the gauge and discharge-line series
+    (``<stem>_gauges.csv``, ``<stem>_gauges.nc``, ``<stem>_lines.csv``,
+    ``<stem>_lines.nc``: all records so far) are rewritten, each replaced whole.
     A run ended at any moment, even by SIGKILL, so leaves whole files that
     hold a record reached. Collective under MPI (only the root rank writes);
     use as a context manager or call :meth:`close`.
@@ -752,6 +1021,8 @@ class RunOutputs:
         self.nc_path = Path(nc_path)
         self.prefix = f"{self.nc_path.stem}_"
         self.budget_path = self.nc_path.parent / f"{self.prefix}budget.csv"
+        self.series = [(name, series) for name, series in (("gauges", simulation.gauges),
+                                                          ("lines", simulation.lines)) if series is not None]
         self._netcdf = None
         if simulation.is_root:
             self.nc_path.parent.mkdir(parents=True, exist_ok=True)
@@ -759,9 +1030,8 @@ class RunOutputs:
 
     @property
     def paths(self) -> list[Path]:
-        """Every file written: the NetCDF, the maps, the budget."""
-        maps = [self.nc_path.parent / f"{self.prefix}{name}.tif" for name in self.map_names]
-        return [self.nc_path, *maps, self.budget_path]
+        """Every file written: the NetCDF, the maps, the budget, the gauge and line series."""
+        return _output_paths(self.nc_path, self.map_names, [name for name, _ in self.series])
 
     def write(self, t: float) -> None:
         """Write every output for the record at ``t`` [s] (the simulation's
@@ -774,6 +1044,10 @@ class RunOutputs:
         sim.write_maps(self.nc_path.parent, self.prefix, self.map_names, time=t)
         if sim.is_root:
             sim.write_budget(self.budget_path)
+            for name, series in self.series:
+                for suffix, write in (("csv", series.to_csv), ("nc", series.to_netcdf)):
+                    with replaced_atomically(self.nc_path.parent / f"{self.prefix}{name}.{suffix}") as partial:
+                        write(partial)
 
     def keep_records(self, previous: Path, count: int) -> None:
         """Copy the first ``count`` records of the NetCDF file ``previous``
@@ -796,6 +1070,46 @@ class RunOutputs:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def _output_paths(nc_path: Path, maps: Sequence[str], series: Sequence[str]) -> list[Path]:
+    """The files :class:`RunOutputs` writes beside ``nc_path``."""
+    folder, prefix = nc_path.parent, f"{nc_path.stem}_"
+    return [nc_path, *(folder / f"{prefix}{name}.tif" for name in maps), folder / f"{prefix}budget.csv",
+            *(folder / f"{prefix}{name}.{suffix}" for name in series for suffix in ("csv", "nc"))]
+
+
+def _input_files(config) -> dict[Path, str]:
+    """The files a config reads, by the key that names them."""
+    found = {}
+
+    def add(value, key):
+        if isinstance(value, Path):
+            found[value.resolve()] = key
+
+    add(config.dem, "dem")
+    add(config.initial.value, f"initial.{config.initial.kind}")
+    add(config.manning_n, "manning_n")
+    for name, value in (config.infiltration or {}).items():
+        add(value, f"infiltration.{name}")
+    rain = config.extra.get("rain")
+    if isinstance(rain, RainSpec):
+        add(rain.raster, "rain")
+    elif isinstance(rain, RainSeriesSpec):
+        spec = rain.spec
+        named = [("rain.netcdf", spec.get("netcdf"))]
+        frames = spec.get("geotiffs")
+        for k, frame in enumerate(frames if isinstance(frames, (list, tuple)) else ()):
+            path = frame.get("path") if isinstance(frame, Mapping) else (
+                frame[1] if isinstance(frame, (list, tuple)) and len(frame) == 2 else None)
+            named.append((f"rain.geotiffs[{k}]", path))
+        for key, path in named:  # checked when the series is read; here only files to keep
+            if isinstance(path, str):
+                add(rain.base_dir / Path(path).expanduser(), key)
+    gauges = config.extra.get("output", OutputSpec()).gauges
+    add(gauges.gauges, "output.gauges")
+    add(gauges.discharge_lines, "output.discharge_lines")
+    return found
 
 
 def _signal_name(number: int) -> str:
@@ -929,8 +1243,37 @@ def _run(config, domain, solver, extra, *, resumed, progress, on_output, stop):
     its restart file, on the root rank), and write the outputs."""
     output = config.extra.get("output", OutputSpec())
     nc_path = output.path or config.base_dir / f"{config.source.stem}.nc"
+    tiled = hasattr(solver, "gather")
+    error = ValueError
+    if tiled:
+        from bmi_cspk.parallel.solver import CollectiveValueError as error
+    maps = output.maps
+    if maps is None:
+        maps = tuple(MAPS) + (("infiltration",) if solver.infiltration is not None else ())
+    elif "infiltration" in maps and solver.infiltration is None:
+        raise error("output.maps: the infiltration map needs an infiltration law (the infiltration key)")
+    inputs = _input_files(config)
+    series_names = [name for name, given in (("gauges", output.gauges.gauges),
+                                             ("lines", output.gauges.discharge_lines)) if given]
+    for path in _output_paths(nc_path, maps, series_names):
+        if path.resolve() in inputs:
+            raise error(f"output.path: the run would write {path} over its input {inputs[path.resolve()]}; "
+                        "choose another output.path (or rename the input)")
+    rain = config.extra.get("rain")
+    if isinstance(rain, RainSeriesSpec):
+        rain = rain.build(domain)
+    gauges = lines = None
+    wanted = [key for key, given in (("output.gauges", output.gauges.gauges),
+                                     ("output.discharge_lines", output.gauges.discharge_lines)) if given]
+    if tiled and wanted:
+        raise error(f"{', '.join(wanted)}: not supported under mpiexec yet; run serially")
+    if not tiled:
+        gauges, lines = build_gauge_outputs(output.gauges, domain)
+    sources = PointSources(config.extra["sources"], domain) if "sources" in config.extra else None
     simulation = Simulation(solver, domain, end_time=config.end_time, interval=_record_interval(config),
-                            rain=config.extra.get("rain"), wet_threshold=output.wet_threshold)
+                            rain=rain, wet_threshold=output.wet_threshold, gauges=gauges, lines=lines,
+                            sources=sources, boundaries=config.boundaries,
+                            boundary_series=config.boundary_series)
     if resumed:
         simulation.restore(extra)
     records = len(simulation.budget)
@@ -951,7 +1294,7 @@ def _run(config, domain, solver, extra, *, resumed, progress, on_output, stop):
         if source == nc_path:
             os.replace(nc_path, previous)
     config_text = config.source.read_text(encoding="utf-8") if simulation.is_root else None
-    with RunOutputs(simulation, nc_path, output.maps, config_text=config_text) as outputs:
+    with RunOutputs(simulation, nc_path, maps, config_text=config_text) as outputs:
         if previous is not None:
             outputs.keep_records(previous, records)
             previous.unlink()
