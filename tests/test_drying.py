@@ -288,3 +288,15 @@ def test_hugo_site_infiltration_through_the_component_stays_finite():
             assert np.isfinite(grid.at_node[name]).all()
         assert np.isfinite(h).all() and h.min() >= 0.0
         assert flow.mass_balance["closure_error"] <= 1e-12
+
+
+@pytest.mark.parametrize("friction", [{"manning_n": 0.03}, {"chezy": 30.0}])
+def test_a_film_a_denormal_deep_under_friction_stays_finite_and_at_rest(friction):
+    # A lake whose level lies a denormal (2e-313 m) above a cell's bed gives
+    # that cell a film whose h^(4/3) underflowed to 0: friction was 0/0.
+    bed = np.array([[-2.5, 0.0]])
+    level = 2.2250738585e-313
+    s = CsphTvd(bed, 0.5, depth=np.maximum(level - bed, 0.0), **friction)
+    for _ in range(40):
+        s.step()
+    assert np.isfinite(s.hu).all() and np.abs(s.hu).max() <= 1e-12

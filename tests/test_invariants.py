@@ -14,29 +14,19 @@ A closed budget proves nothing about the answer on its own (water created at
 a boundary is booked as inflow), so the rest and no-inflow invariants are the
 ones that catch silent wrong results.
 
-CI runs a fixed, derandomised set of examples (the ``ci`` profile, so that a
-landing is reproducible); ``pytest --hypothesis-profile=fuzz
-tests/test_invariants.py`` draws many fresh ones.
+CI runs a fixed, derandomised set of examples (the ``ci`` profile of
+``conftest.py``, so that a landing is reproducible); ``pytest
+--hypothesis-profile=fuzz tests/test_invariants.py`` draws many fresh ones.
 """
 
 from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from bmi_cspk.core import CsphTvd
-
-settings.register_profile(
-    "ci", max_examples=25, deadline=None, derandomize=True, print_blob=True,
-    suppress_health_check=[HealthCheck.too_slow],
-)
-settings.register_profile(
-    "fuzz", max_examples=400, deadline=None, print_blob=True,
-    suppress_health_check=[HealthCheck.too_slow],
-)
-settings.load_profile("ci")
 
 STEPS = 40
 REST_TOL = 1e-12
@@ -90,7 +80,6 @@ def check_state(s, label):
 
 
 @given(beds(), st.data())
-@settings(max_examples=30)
 def test_lake_at_rest_stays_at_rest_on_any_bed_against_any_still_side(bed_case, data):
     bed, dx, closed, rng = bed_case
     active = bed[~closed]

@@ -39,6 +39,10 @@ RHO_AIR = 1.225
 WIND_DRAG = 1.3e-3  # C_D of the 10 m wind, a usual bulk value
 
 FRICTION_NONE, FRICTION_MANNING, FRICTION_CHEZY = 0, 1, 2
+# The bounds of the friction coefficient k (``friction_coefficient``): its
+# denominator's floor and k's cap, with k^2 finite.
+FRICTION_DEN_MIN = 1e-300
+FRICTION_K_MAX = 1e150
 
 
 # Every helper here is written without branches (selects only) and inlined
@@ -75,6 +79,8 @@ def velocity(h, hu, h_dry):
 # which stops the vectoriser before it is folded).
 _CBRT_STEPS = tuple((2.0 ** (3 * k), 2.0**k) for k in (32, 16, 8, 4, 2, 1))
 _S32, _S16, _S8, _S4, _S2, _S1 = _CBRT_STEPS
+#: The smallest argument of ``cbrt_positive``, 2^-189.
+CBRT_MIN = 2.0**-189
 
 
 @njit(**FAST)
@@ -163,8 +169,12 @@ def friction_coefficient(kind, coef, h, speed, g):
     h^(4/3)``; Chezy: coef = C, ``k = g |U| / (C^2 h)``); ``h > 0``."""
     manning = kind == FRICTION_MANNING
     num = g * speed * (coef * coef if manning else 1.0)
-    den = h * cbrt_positive(h) if manning else coef * coef * h
-    return num / den if kind != FRICTION_NONE else 0.0
+    den = h * cbrt_positive(max(h, CBRT_MIN)) if manning else coef * coef * h
+    # A film of 1e-313 m (a lake's level a denormal above a cell's bed) made
+    # h^(4/3) underflow to 0 and k = 0/0: the floor and the cap keep k finite
+    # (and (1 + t k)^2 too), and change nothing above films of 1e-225 m.
+    k = min(num / max(den, FRICTION_DEN_MIN), FRICTION_K_MAX)
+    return k if kind != FRICTION_NONE else 0.0
 
 
 @njit(**FAST)
