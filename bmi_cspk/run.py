@@ -524,6 +524,10 @@ class _RainSeriesForcing:
         self._frame = frame
 
 
+# Rounds of fitting a step to the boundary values it sets (``Simulation._step``).
+_STEP_ROUNDS = 4
+
+
 class _BoundarySeries:
     """Sets the hydrograph values of the boundaries (``boundaries.<side>.<key>``
     given as a series) with ``set_boundary`` before each step: each value is
@@ -744,13 +748,24 @@ class Simulation:
         t = s.time
         stop = min([target, *(limit(t) for limit in self._limit_functions)])
         until = self._landing_time(stop) if self._exact_steps else stop
+        if self.boundary_series is not None:
+            # The values set change the stable step (the waves their ghosts
+            # send in count in (26)), and the step the values: the step and
+            # its values are fitted to each other (a step hydrograph settles
+            # in one round, a linear one within ulps).
+            for _ in range(_STEP_ROUNDS):
+                self.boundary_series.apply(s, t, until)
+                settled = self._landing_time(stop)
+                if settled == until:
+                    break
+                until = settled
+            else:
+                self.boundary_series.apply(s, t, until)
         if self.rain is not None:
             out = s.source if self._rain_field is None else self._rain_field
             self.rain.apply(s, out, until - t, self._cfl_known, until - t if self._exact_steps else None)
         if self.sources is not None:
             self.sources.apply(s.source, t, until, self._rain_field)
-        if self.boundary_series is not None:
-            self.boundary_series.apply(s, t, until)
         limit = until - t
         dt = s.step(until=until)
         # a step shorter than its limit took the CFL step, a forecast of the next one

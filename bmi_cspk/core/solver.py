@@ -389,7 +389,7 @@ class CsphTvd:
         self._closed_p = np.zeros(padded, dtype=bool)
         # the sub-step kernels read the mask as bytes (see ``stages``)
         self._closed_u8 = self._closed_p.view(np.uint8)
-        self._open = ~self._closed_p[G:-G, G:-G]  # the halo aside, fixed: the cells' own mask
+        self._open = np.empty(self.shape, dtype=bool)
         self._fill_closed_halo()
 
     def _fill_closed_halo(self):
@@ -403,6 +403,7 @@ class CsphTvd:
         self._exchange(cl)
         close_domain_corners(cl, self._halo_kinds)
         self._closed_p[...] = cl > 0.5
+        np.logical_not(self._closed_p[G:-G, G:-G], out=self._open)
 
     # ------------------------------------------------------------- properties
     @property
