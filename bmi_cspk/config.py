@@ -116,6 +116,8 @@ from bmi_cspk.core.specs import (
     friction_law,
     parse_boundaries,
     parse_boundary,
+    parse_segments,
+    segment_cells,
 )
 
 if TYPE_CHECKING:
@@ -466,6 +468,9 @@ def _parse_boundaries(raw: Any, folder: Path) -> tuple[dict, dict]:
             numbers[side] = spec
         sides = numbers
     specs = {side: boundary_spec(*codes) for side, codes in parse_boundaries(sides, "boundaries").items()}
+    segments = parse_segments(sides, "boundaries")
+    if segments:
+        specs["segments"] = [segment.as_mapping() for segment in segments]
     return specs, series
 
 
@@ -518,6 +523,22 @@ def cell_field(value: float | Path, key: str, domain: DEM, *, minimum: float) ->
     return np.where(domain.closed, 0.0, data)
 
 
+def solver_boundaries(boundaries: Mapping, domain: DEM) -> dict:
+    """The boundary specs of a config (``Config.boundaries``) as the solver
+    takes them on ``domain``: the segments' points, given in the DEM's CRS,
+    checked on its grid (messages show them as given) and moved to the
+    solver's coordinates (the grid's south-west corner at ``(0, 0)``)."""
+    specs = dict(boundaries)
+    segments = parse_segments(specs, "boundaries")
+    if segments:
+        corner = (domain.x0 - 0.5 * domain.dx, domain.y0 - 0.5 * domain.dy)
+        segment_cells(segments, domain.dx, domain.dy, domain.shape, "boundaries", origin=corner)
+        specs["segments"] = [
+            {**segment.as_mapping(), "from": [segment.start[0] - corner[0], segment.start[1] - corner[1]],
+             "to": [segment.end[0] - corner[0], segment.end[1] - corner[1]]} for segment in segments]
+    return specs
+
+
 def build_solver(config: Config, domain: DEM | None = None):
     """Create the :class:`~bmi_cspk.core.solver.CsphTvd` that ``config``
     describes, on ``domain`` (default: :func:`load_domain` of ``config``).
@@ -550,7 +571,7 @@ def build_solver(config: Config, domain: DEM | None = None):
         domain.dx,
         domain.dy,
         depth=depth,
-        boundaries=dict(config.boundaries),
+        boundaries=solver_boundaries(config.boundaries, domain),
         closed=domain.closed,
         courant=config.courant,
         limiter=config.limiter,

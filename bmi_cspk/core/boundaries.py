@@ -5,8 +5,16 @@ A tile is a padded ``(ny + 4, nx + 4)`` array; the physical cells are
 stage the halo is refilled: by these functions on physical sides, or by a halo
 exchange on the sides a domain decomposition shares with another tile.
 
-Sides are numbered ``WEST, EAST, SOUTH, NORTH = 0, 1, 2, 3`` and each has a
-kind code (``BOUNDARY_KINDS``). ``fill_ghosts`` applies the geometric part
+Sides are numbered ``WEST, EAST, SOUTH, NORTH = 0, 1, 2, 3``. The kernels
+read the boundary cell by cell from ``edge``, ``edge_q`` and ``edge_h``
+(``edge_arrays``): ``edge[side, t]`` is the kind code (``BOUNDARY_KINDS``)
+of the boundary face of the cell at padded position ``t`` along that side
+(a row ``t`` of the tile on the west and east sides, a column on the south
+and north sides), ``edge_q`` and ``edge_h`` its discharge and depth or
+stage. A side carries one spec, or several along its length (segments of a
+side, ``bmi_cspk.core.specs.parse_segments``); the halo corners beyond a
+side's ends (``t < G`` and ``t >= n + G``) take the kind of the side's end
+cell. A periodic side is periodic along its whole length. ``fill_ghosts`` applies the geometric part
 (mirror, copy, wrap) to one field; ``apply_imposed_ghosts`` overwrites depth
 and momentum on the open sides and on the characteristic ones (discharge,
 depth, stage, supercritical inflow) from the state of the boundary cells;
@@ -58,6 +66,7 @@ interior stands higher it drains toward the stage.
 
 import math
 
+import numpy as np
 from numba import njit
 
 from .forces import velocity
@@ -69,7 +78,6 @@ SIDES = ("west", "east", "south", "north")
 
 WALL, OPEN, PERIODIC, DISCHARGE, DEPTH, STAGE, SUPERCRITICAL = range(7)
 BOUNDARY_KINDS = {"wall": WALL, "open": OPEN, "periodic": PERIODIC}
-_KEEP = -1  # for ``_fill_y``: leave this side's halo as it is
 
 
 @njit(cache=True)
@@ -83,20 +91,35 @@ def _is_imposed(kind):
     return kind == OPEN or kind >= DISCHARGE
 
 
+def edge_arrays(n_along):
+    """Zeroed ``(edge, edge_q, edge_h)`` arrays for sides of at most
+    ``n_along`` cells (with their halo corners): the kind codes (walls) and
+    the values of every boundary face, as the kernels here read them."""
+    shape = (4, n_along + 2 * G)
+    return np.zeros(shape, dtype=np.int64), np.zeros(shape), np.zeros(shape)
+
+
 @njit(cache=True)
-def _fill_x(a, kind_w, kind_e, parity, j0, j1):
+def _fill_x(a, edge, parity, j0, j1, west, east):
+    """The x halo of rows ``j0:j1`` by each row's kinds (the ``west`` and
+    ``east`` ends as asked)."""
     nxp = a.shape[1]
     i0, i1 = G, nxp - G - 1  # first and last physical column
     for j in range(j0, j1):
+        kind_w, kind_e = edge[WEST, j], edge[EAST, j]
         for k in range(G):
             # west ghost column i0-1-k
-            if kind_w == WALL:
+            if not west:
+                pass
+            elif kind_w == WALL:
                 a[j, i0 - 1 - k] = parity * a[j, i0 + k]
             elif kind_w == PERIODIC:
                 a[j, i0 - 1 - k] = a[j, i1 - k]
             else:
                 a[j, i0 - 1 - k] = a[j, i0]
-            if kind_e == WALL:
+            if not east:
+                pass
+            elif kind_e == WALL:
                 a[j, i1 + 1 + k] = parity * a[j, i1 - k]
             elif kind_e == PERIODIC:
                 a[j, i1 + 1 + k] = a[j, i0 + k]
@@ -105,27 +128,32 @@ def _fill_x(a, kind_w, kind_e, parity, j0, j1):
 
 
 @njit(cache=True)
-def _fill_y(a, kind_s, kind_n, parity):
+def _fill_y(a, edge, parity, keep_characteristic):
+    """The y halo over the full padded width by each column's kinds
+    (``keep_characteristic``: leave the characteristic cells as they are)."""
     nyp, nxp = a.shape
     j0, j1 = G, nyp - G - 1
     for i in range(nxp):
+        kind_s, kind_n = edge[SOUTH, i], edge[NORTH, i]
+        keep_s = keep_characteristic and _is_characteristic(kind_s)
+        keep_n = keep_characteristic and _is_characteristic(kind_n)
         for k in range(G):
             if kind_s == WALL:
                 a[j0 - 1 - k, i] = parity * a[j0 + k, i]
             elif kind_s == PERIODIC:
                 a[j0 - 1 - k, i] = a[j1 - k, i]
-            elif kind_s != _KEEP:
+            elif not keep_s:
                 a[j0 - 1 - k, i] = a[j0, i]
             if kind_n == WALL:
                 a[j1 + 1 + k, i] = parity * a[j1 - k, i]
             elif kind_n == PERIODIC:
                 a[j1 + 1 + k, i] = a[j0 + k, i]
-            elif kind_n != _KEEP:
+            elif not keep_n:
                 a[j1 + 1 + k, i] = a[j1, i]
 
 
 @njit(cache=True)
-def fill_ghosts(a, kinds, parity_x, parity_y):
+def fill_ghosts(a, edge, parity_x, parity_y):
     """Fill the halo of one field.
 
     Walls mirror the field (``parity`` -1 for the component normal to that
@@ -135,8 +163,8 @@ def fill_ghosts(a, kinds, parity_x, parity_y):
     consistent.
     """
     nyp = a.shape[0]
-    _fill_x(a, kinds[WEST], kinds[EAST], parity_x, G, nyp - G)
-    _fill_y(a, kinds[SOUTH], kinds[NORTH], parity_y)
+    _fill_x(a, edge, parity_x, G, nyp - G, True, True)
+    _fill_y(a, edge, parity_y, False)
 
 
 @njit(cache=True)
@@ -153,37 +181,39 @@ def _bed_step(b, closed, h, kind, j_edge, i_edge, j_inner, i_inner, physical):
 
 
 @njit(cache=True)
-def fill_bed_ghosts(b, closed, h, kinds):
+def fill_bed_ghosts(b, closed, h, edge):
     """Bed halo: walls mirror, periodic wraps, open and characteristic sides
     extrapolate the boundary slope linearly (copying the bed there would put
     sloping inflow/outflow cells several per cent off a steady state), but
     copy the edge's bed next to a closed cell and beyond a dry edge cell of an
     open side (``_bed_step``). ``closed`` is the padded mask with its halo
     filled, ``h`` the depth tile with its physical cells loaded."""
-    fill_ghosts(b, kinds, 1.0, 1.0)
+    fill_ghosts(b, edge, 1.0, 1.0)
     nyp, nxp = b.shape
     i0, i1 = G, nxp - G - 1
     j0, j1 = G, nyp - G - 1
     if i1 > i0:
         for j in range(nyp):
             physical = j0 <= j <= j1
-            if kinds[WEST] != WALL and kinds[WEST] != PERIODIC:
-                s = _bed_step(b, closed, h, kinds[WEST], j, i0, j, i0 + 1, physical)
+            kind_w, kind_e = edge[WEST, j], edge[EAST, j]
+            if kind_w != WALL and kind_w != PERIODIC:
+                s = _bed_step(b, closed, h, kind_w, j, i0, j, i0 + 1, physical)
                 for k in range(G):
                     b[j, i0 - 1 - k] = b[j, i0] + (k + 1) * s
-            if kinds[EAST] != WALL and kinds[EAST] != PERIODIC:
-                s = _bed_step(b, closed, h, kinds[EAST], j, i1, j, i1 - 1, physical)
+            if kind_e != WALL and kind_e != PERIODIC:
+                s = _bed_step(b, closed, h, kind_e, j, i1, j, i1 - 1, physical)
                 for k in range(G):
                     b[j, i1 + 1 + k] = b[j, i1] + (k + 1) * s
     if j1 > j0:
         for i in range(nxp):
             physical = i0 <= i <= i1
-            if kinds[SOUTH] != WALL and kinds[SOUTH] != PERIODIC:
-                s = _bed_step(b, closed, h, kinds[SOUTH], j0, i, j0 + 1, i, physical)
+            kind_s, kind_n = edge[SOUTH, i], edge[NORTH, i]
+            if kind_s != WALL and kind_s != PERIODIC:
+                s = _bed_step(b, closed, h, kind_s, j0, i, j0 + 1, i, physical)
                 for k in range(G):
                     b[j0 - 1 - k, i] = b[j0, i] + (k + 1) * s
-            if kinds[NORTH] != WALL and kinds[NORTH] != PERIODIC:
-                s = _bed_step(b, closed, h, kinds[NORTH], j1, i, j1 - 1, i, physical)
+            if kind_n != WALL and kind_n != PERIODIC:
+                s = _bed_step(b, closed, h, kind_n, j1, i, j1 - 1, i, physical)
                 for k in range(G):
                     b[j1 + 1 + k, i] = b[j1, i] + (k + 1) * s
 
@@ -253,7 +283,7 @@ def _characteristic_state(kind, q_bc, h_bc, h_i, un_i, ut_i, b_i, b_ghost, g):
 
 
 @njit(cache=True)
-def _outfall_inner(h, hu, hv, b, closed, kinds, jj, ii, jk, ik, a0, a1):
+def _outfall_inner(h, hu, hv, b, closed, edge, jj, ii, jk, ik, a0, a1):
     """What the cells inside an open side's edge cell ``(jj, ii)`` say about
     the flow beyond it: ``(drop, through)``. ``(jk, ik)`` is the inner cell,
     ``(a0, a1)`` the step along the side.
@@ -285,8 +315,9 @@ def _outfall_inner(h, hu, hv, b, closed, kinds, jj, ii, jk, ik, a0, a1):
     across = hv[jj, ii] if a0 == 1 else hu[jj, ii]
     n_along = nyp - 2 * G if a0 == 1 else nxp - 2 * G
     at = jj if a0 == 1 else ii
-    low = OPEN == (kinds[SOUTH] if a0 == 1 else kinds[WEST])
-    high = OPEN == (kinds[NORTH] if a0 == 1 else kinds[EAST])
+    # the kinds of the other sides' faces of this corner cell
+    low = OPEN == (edge[SOUTH, ii] if a0 == 1 else edge[WEST, jj])
+    high = OPEN == (edge[NORTH, ii] if a0 == 1 else edge[EAST, jj])
     corner = (at == G and low and across < 0.0) or (at == (nyp if a0 == 1 else nxp) - G - 1 and high
                                                      and across > 0.0)
     wet = wet and not (n_along > 1 and corner)
@@ -297,7 +328,7 @@ def _outfall_inner(h, hu, hv, b, closed, kinds, jj, ii, jk, ik, a0, a1):
 
 
 @njit(cache=True)
-def apply_imposed_ghosts(h, hu, hv, b, closed, kinds, q_bc, h_bc, g, h_dry, open_only, momentum, ax, ay):
+def apply_imposed_ghosts(h, hu, hv, b, closed, edge, edge_q, edge_h, g, h_dry, open_only, momentum, ax, ay):
     """Overwrite the halo of depth and momentum on open and characteristic
     sides from the boundary cells' state.
 
@@ -319,31 +350,34 @@ def apply_imposed_ghosts(h, hu, hv, b, closed, kinds, q_bc, h_bc, g, h_dry, open
     impose the level and take the normal velocity from the invariant, until the
     outflow turns supercritical; ``{"discharge": q, "depth": h}`` imposes both
     (supercritical inflow). Tangential velocity is zero on inflow sides and
-    copied on level and open sides. ``closed`` is the padded mask as bytes.
+    copied on level and open sides. ``closed`` is the padded mask as bytes;
+    ``edge, edge_q, edge_h`` the kinds and values of the boundary faces.
     """
     nyp, nxp = h.shape
     rate = 0.0
+    x_imposed = False
+    for j in range(nyp):
+        x_imposed = x_imposed or _is_imposed(edge[WEST, j]) or _is_imposed(edge[EAST, j])
     for side in range(4):
-        if side == SOUTH and (_is_imposed(kinds[WEST]) or _is_imposed(kinds[EAST])):
+        if side == SOUTH and x_imposed:
             # the corners mirror/copy the x halo, which has just changed (but
             # a characteristic y side holds its halo through the stages)
-            ks = _KEEP if (open_only and _is_characteristic(kinds[SOUTH])) else kinds[SOUTH]
-            kn = _KEEP if (open_only and _is_characteristic(kinds[NORTH])) else kinds[NORTH]
-            _fill_y(h, ks, kn, 1.0)
+            _fill_y(h, edge, 1.0, open_only)
             if momentum:
-                _fill_y(hu, ks, kn, 1.0)
-                _fill_y(hv, ks, kn, -1.0)
-        kind = kinds[side]
-        if not (kind == OPEN or (_is_characteristic(kind) and not open_only)):
-            continue
+                _fill_y(hu, edge, 1.0, open_only)
+                _fill_y(hv, edge, -1.0, open_only)
         x_side = side < 2
         sign = 1.0 if (side == WEST or side == SOUTH) else -1.0
         n_across = nxp - 2 * G if x_side else nyp - 2 * G
         # An open y side takes its corners by its own rule from the x halo
         # beside them, as ``fill_ghosts`` does: a lake at rest then stays at
         # rest in a corner too. The other y sides copy, mirror or wrap them.
-        t0, t1 = (0, nxp) if (kind == OPEN and not x_side) else (G, (nyp if x_side else nxp) - G)
+        t0, t1 = (G, nyp - G) if x_side else (0, nxp)
         for t in range(t0, t1):
+            kind = edge[side, t]
+            corner = not x_side and (t < G or t >= nxp - G)
+            if not (kind == OPEN or (_is_characteristic(kind) and not open_only and not corner)):
+                continue
             if side == WEST:
                 jj, ii = t, G
             elif side == EAST:
@@ -368,7 +402,7 @@ def apply_imposed_ghosts(h, hu, hv, b, closed, kinds, q_bc, h_bc, g, h_dry, open
                 step = 1 if sign > 0.0 else -1
                 jk, ik = (jj, ii + step) if x_side else (jj + step, ii)
                 a0, a1 = (1, 0) if x_side else (0, 1)
-                drop, through = _outfall_inner(h, hu, hv, b, closed, kinds, jj, ii, jk, ik, a0, a1)
+                drop, through = _outfall_inner(h, hu, hv, b, closed, edge, jj, ii, jk, ik, a0, a1)
                 h_k = h[jk, ik]
                 m_k = (hu[jk, ik] if x_side else hv[jk, ik]) if (momentum and h_k > h_dry) else 0.0
                 un_k = sign * m_k / h_k if h_k > h_dry else 0.0
@@ -402,7 +436,7 @@ def apply_imposed_ghosts(h, hu, hv, b, closed, kinds, q_bc, h_bc, g, h_dry, open
                         hv[jg, ig] = mt if x_side else mn
                     continue
                 hg, ung, utg = _characteristic_state(
-                    kind, q_bc[side], h_bc[side], h_i, un_i, ut_i, b[jj, ii], b[jg, ig], g
+                    kind, edge_q[side, t], edge_h[side, t], h_i, un_i, ut_i, b[jj, ii], b[jg, ig], g
                 )
                 c_g = math.sqrt(g * hg)
                 a_n, a_t = (ax, ay) if x_side else (ay, ax)
@@ -414,14 +448,17 @@ def apply_imposed_ghosts(h, hu, hv, b, closed, kinds, q_bc, h_bc, g, h_dry, open
                 else:
                     hv[jg, ig] = hg * sign * ung
                     hu[jg, ig] = hg * utg
-        if not x_side and kind != OPEN:
-            # the corners of this halo row follow the x rule applied to it (a
-            # periodic x side wraps the imposed state, as a tile cut would)
+        west_end = _is_characteristic(edge[side, 0]) and not open_only
+        east_end = _is_characteristic(edge[side, nxp - 1]) and not open_only
+        if not x_side and (west_end or east_end):
+            # the corners beyond a characteristic end of this halo row follow
+            # the x rule applied to it (a periodic x side wraps the imposed
+            # state, as a tile cut would)
             r0 = 0 if side == SOUTH else nyp - G
-            _fill_x(h, kinds[WEST], kinds[EAST], 1.0, r0, r0 + G)
+            _fill_x(h, edge, 1.0, r0, r0 + G, west_end, east_end)
             if momentum:
-                _fill_x(hu, kinds[WEST], kinds[EAST], -1.0, r0, r0 + G)
-                _fill_x(hv, kinds[WEST], kinds[EAST], 1.0, r0, r0 + G)
+                _fill_x(hu, edge, -1.0, r0, r0 + G, west_end, east_end)
+                _fill_x(hv, edge, 1.0, r0, r0 + G, west_end, east_end)
     return rate
 
 
@@ -441,41 +478,41 @@ def halo_velocity(h, hu, hv, h_dry, u, v):
 
 
 @njit(cache=True)
-def hold_inflow_ghosts(dst, src, kinds):
-    """Copy the halo of ``src`` into ``dst`` on characteristic sides: the state
-    imposed there at the start of the step holds through its stages."""
+def hold_inflow_ghosts(dst, src, edge):
+    """Copy the halo of ``src`` into ``dst`` beyond characteristic faces: the
+    state imposed there at the start of the step holds through its stages."""
     nyp, nxp = dst.shape
     for side in range(4):
-        if not _is_characteristic(kinds[side]):
-            continue
         if side < 2:
             c0 = 0 if side == WEST else nxp - G
             for j in range(nyp):
-                for k in range(G):
-                    dst[j, c0 + k] = src[j, c0 + k]
+                if _is_characteristic(edge[side, j]):
+                    for k in range(G):
+                        dst[j, c0 + k] = src[j, c0 + k]
         else:
             r0 = 0 if side == SOUTH else nyp - G
-            for k in range(G):
-                for i in range(nxp):
-                    dst[r0 + k, i] = src[r0 + k, i]
+            for i in range(nxp):
+                if _is_characteristic(edge[side, i]):
+                    for k in range(G):
+                        dst[r0 + k, i] = src[r0 + k, i]
 
 
 @njit(cache=True)
-def close_outfall_inflow(fx, fy, kinds):
-    """An open side takes no water in: a face of it whose mass flux points
+def close_outfall_inflow(fx, fy, edge):
+    """An open side takes no water in: an open face whose mass flux points
     into the domain carries nothing this step (mass, normal and tangential
     momentum). ``fx, fy`` are the face fluxes of ``fluxes.face_fluxes``."""
     ny, nfx = fx.shape[1], fx.shape[2]
     nfy, nx = fy.shape[1], fy.shape[2]
     for j in range(ny):
-        if kinds[WEST] == OPEN and fx[0, j, 0] > 0.0:
+        if edge[WEST, j + G] == OPEN and fx[0, j, 0] > 0.0:
             fx[0, j, 0] = fx[1, j, 0] = fx[2, j, 0] = 0.0
-        if kinds[EAST] == OPEN and fx[0, j, nfx - 1] < 0.0:
+        if edge[EAST, j + G] == OPEN and fx[0, j, nfx - 1] < 0.0:
             fx[0, j, nfx - 1] = fx[1, j, nfx - 1] = fx[2, j, nfx - 1] = 0.0
     for i in range(nx):
-        if kinds[SOUTH] == OPEN and fy[0, 0, i] > 0.0:
+        if edge[SOUTH, i + G] == OPEN and fy[0, 0, i] > 0.0:
             fy[0, 0, i] = fy[1, 0, i] = fy[2, 0, i] = 0.0
-        if kinds[NORTH] == OPEN and fy[0, nfy - 1, i] < 0.0:
+        if edge[NORTH, i + G] == OPEN and fy[0, nfy - 1, i] < 0.0:
             fy[0, nfy - 1, i] = fy[1, nfy - 1, i] = fy[2, nfy - 1, i] = 0.0
 
 
@@ -496,9 +533,9 @@ def _inflow_face(flux, c_normal, c_tangential, jf, if_, sign, q, h_ghost):
 
 
 @njit(cache=True)
-def impose_inflow_discharge(fx, fy, h, closed, kinds, q_bc):
-    """A discharge side (``{"discharge": q}``, and supercritical inflow) lets
-    exactly ``q`` per unit width in through each face of an open edge cell.
+def impose_inflow_discharge(fx, fy, h, closed, edge, edge_q):
+    """A discharge face (``{"discharge": q}``, and supercritical inflow) lets
+    exactly ``q`` per unit width in, where its edge cell is open.
 
     The Riemann flux between the imposed ghost and the edge cell is not
     ``q``: on a sloping bed the ghost's depth, taken from the flat-bed
@@ -511,23 +548,21 @@ def impose_inflow_discharge(fx, fy, h, closed, kinds, q_bc):
     ``closed`` the padded mask as bytes; ``fx, fy`` are the face fluxes."""
     ny, nfx = fx.shape[1], fx.shape[2]
     nfy, nx = fy.shape[1], fy.shape[2]
-    inflow_w, inflow_e = _is_inflow(kinds[WEST]), _is_inflow(kinds[EAST])
-    inflow_s, inflow_n = _is_inflow(kinds[SOUTH]), _is_inflow(kinds[NORTH])
     for j in range(ny):
         jj = j + G
-        if inflow_w and closed[jj, G] == 0:
-            _inflow_face(fx, 1, 2, j, 0, 1.0, q_bc[WEST], h[jj, G - 1])
-        if inflow_e and closed[jj, G + nx - 1] == 0:
-            _inflow_face(fx, 1, 2, j, nfx - 1, -1.0, q_bc[EAST], h[jj, G + nx])
+        if _is_inflow(edge[WEST, jj]) and closed[jj, G] == 0:
+            _inflow_face(fx, 1, 2, j, 0, 1.0, edge_q[WEST, jj], h[jj, G - 1])
+        if _is_inflow(edge[EAST, jj]) and closed[jj, G + nx - 1] == 0:
+            _inflow_face(fx, 1, 2, j, nfx - 1, -1.0, edge_q[EAST, jj], h[jj, G + nx])
     for i in range(nx):
         ii = i + G
-        if inflow_s and closed[G, ii] == 0:
-            _inflow_face(fy, 2, 1, 0, i, 1.0, q_bc[SOUTH], h[G - 1, ii])
-        if inflow_n and closed[G + ny - 1, ii] == 0:
-            _inflow_face(fy, 2, 1, nfy - 1, i, -1.0, q_bc[NORTH], h[G + ny, ii])
+        if _is_inflow(edge[SOUTH, ii]) and closed[G, ii] == 0:
+            _inflow_face(fy, 2, 1, 0, i, 1.0, edge_q[SOUTH, ii], h[G - 1, ii])
+        if _is_inflow(edge[NORTH, ii]) and closed[G + ny - 1, ii] == 0:
+            _inflow_face(fy, 2, 1, nfy - 1, i, -1.0, edge_q[NORTH, ii], h[G + ny, ii])
 
 
-def close_domain_corners(closed, kinds):
+def close_domain_corners(closed, edge):
     """Mark the halo corners where a characteristic side (discharge, depth,
     stage, supercritical inflow) meets another physical side as closed (walls).
 
@@ -542,14 +577,16 @@ def close_domain_corners(closed, kinds):
     ghosts, which those rules make consistent (and which keep a channel
     uniform across its width: a 1-D channel needs its end cells' diagonals
     for the gradient along it); so do the corners on a tile's shared sides
-    (PERIODIC in ``kinds``), which have a real neighbour. ``closed`` is the
-    padded mask (1.0 closed), ``kinds`` the halo's side kinds; the corners
-    are recomputed whenever a side's kind changes.
+    (PERIODIC in ``edge``), which have a real neighbour. ``closed`` is the
+    padded mask (1.0 closed), ``edge`` the halo's face kinds (a corner
+    goes with the kinds of the two sides' end cells); the corners are
+    recomputed whenever a kind changes.
     """
     nyp, nxp = closed.shape
     for south in (True, False):
         for west in (True, False):
-            y_kind, x_kind = kinds[SOUTH if south else NORTH], kinds[WEST if west else EAST]
+            y_kind = edge[SOUTH if south else NORTH, 0 if west else nxp - 1]
+            x_kind = edge[WEST if west else EAST, 0 if south else nyp - 1]
             rows = slice(0, G) if south else slice(nyp - G, nyp)
             cols = slice(0, G) if west else slice(nxp - G, nxp)
             if y_kind == PERIODIC or x_kind == PERIODIC:

@@ -23,6 +23,7 @@ Decisions on the open points of the paper (see ``sph``, ``riemann``,
 * friction point-implicit in (16)/(19), Coriolis by the trapezoidal rule.
 """
 
+import dataclasses
 import json
 import math
 import os
@@ -44,6 +45,7 @@ from .boundaries import (
     apply_imposed_ghosts,
     close_domain_corners,
     close_outfall_inflow,
+    edge_arrays,
     fill_bed_ghosts,
     fill_ghosts,
     halo_velocity,
@@ -57,7 +59,15 @@ from .infiltration import Infiltration
 from .limiters import LIMITERS
 from .riemann import RIEMANN_SOLVERS
 from .sampling import point_stencils, sample_points, sample_stage
-from .specs import boundary_spec, check_periodic_pairs, friction_law, parse_boundaries, parse_boundary
+from .specs import (
+    boundary_spec,
+    check_periodic_pairs,
+    friction_law,
+    parse_boundaries,
+    parse_boundary,
+    parse_segments,
+    segment_cells,
+)
 from .sph import lattice_weights
 
 __all__ = ["CHECKPOINT_VERSION", "CsphTvd", "SolverInternalError", "landing_step", "read_checkpoint_extra"]
@@ -104,10 +114,14 @@ def _as_field(value, shape, name, *, allow_nan=None):
     return arr
 
 
-def _boundary_specs(kinds, q, h):
+def _boundary_specs(kinds, q, h, segments=()):
     """The spec of each side (as ``parse_boundary`` takes it) from the kind
-    codes and the discharges and depths or stages of the four sides."""
-    return {side: boundary_spec(kinds[k], q[k], h[k]) for k, side in enumerate(SIDES)}
+    codes and the discharges and depths or stages of the four sides, with
+    the ``segments`` (``specs.Segment``) as ``parse_segments`` reads them."""
+    specs = {side: boundary_spec(kinds[k], q[k], h[k]) for k, side in enumerate(SIDES)}
+    if segments:
+        specs["segments"] = [segment.as_mapping() for segment in segments]
+    return specs
 
 
 # Below this many cells a step runs its kernels on one thread: a parallel
@@ -154,7 +168,14 @@ class CsphTvd:
         One spec for all sides or a dict keyed by ``west, east, south, north``
         (missing sides are walls). A spec is ``"wall"``, ``"open"``,
         ``"periodic"``, ``{"discharge": q}``, ``{"depth": h}``,
-        ``{"stage": eta}`` or ``{"discharge": q, "depth": h}``.
+        ``{"stage": eta}`` or ``{"discharge": q, "depth": h}``. The dict
+        may hold ``"segments"``: stretches of a side with specs of their
+        own, ``[{"side": "west", "from": (x, y), "to": (x, y), "spec":
+        {"discharge": 0.5}, "name": "inlet"}, ...]`` with points on the
+        side in the solver's coordinates (the grid's south-west corner at
+        ``(0, 0)``, cell centres at ``((i + 0.5) dx, (j + 0.5) dy)``); a
+        face whose centre lies within ``[from, to]`` takes the segment's
+        spec, the rest of the side its own (``specs.parse_segments``).
     closed : array_like of bool, optional
         Inactive cells (NODATA, buildings); they act as walls. Fixed at
         construction: the attribute ``closed`` is a read-only copy.
@@ -315,25 +336,87 @@ class CsphTvd:
         codes = parse_boundaries(boundaries)
         for k, side in enumerate(SIDES):
             self._kinds[k], self._bc_q[k], self._bc_h[k] = codes[side]
+        self._segments = parse_segments(boundaries)
+        # cells [first, last) of each segment along its side of the whole grid
+        self._segment_cells = segment_cells(self._segments, self.dx, self.dy, self._grid_shape())
 
-    def set_boundary(self, side, spec):
-        """Change one side's boundary condition (e.g. an inflow hydrograph's q)."""
+    def _grid_shape(self):
+        """The whole grid's shape (a decomposed run's, not its tile's)."""
+        return self.shape
+
+    def _grid_offset(self):
+        """The whole grid's row and column of this tile's south-west cell."""
+        return 0, 0
+
+    def set_boundary(self, side, spec, *, segment=None):
+        """Change one side's boundary condition (e.g. an inflow hydrograph's
+        q), or that of its segment named ``segment``."""
         if side not in SIDES:
             raise ValueError(f"side: unknown side {side!r}; expected one of {list(SIDES)}")
         k = SIDES.index(side)
+        if segment is not None:
+            self._set_segment(k, spec, segment)
+            return
         previous = self._kinds[k], self._bc_q[k], self._bc_h[k]
         self._kinds[k], self._bc_q[k], self._bc_h[k] = parse_boundary(spec, f"boundaries.{side}")
         try:
+            # (a side turns periodic only with its opposite, never alone: one with segments never does)
             check_periodic_pairs(dict(zip(SIDES, self._kinds)))
         except ValueError:
             self._kinds[k], self._bc_q[k], self._bc_h[k] = previous  # a refused change leaves nothing behind
             raise
         if self._kinds[k] != previous[0]:
             self._kinds_changed()
+        else:
+            self._fill_edges()
+
+    def _set_segment(self, k, spec, name):
+        names = [s.name for s in self._segments if s.side == k]
+        if name not in names:
+            raise ValueError(f"segment: the {SIDES[k]} side has no segment {name!r}; its segments: "
+                             f"{', '.join(map(repr, names)) or 'none'}")
+        at = next(n for n, s in enumerate(self._segments) if s.name == name)
+        old = self._segments[at]
+        kind, q, h = parse_boundary(spec, f"boundaries.segments[{at}].spec")
+        if kind == PERIODIC:
+            raise ValueError(f"boundaries.segments[{at}].spec: a segment cannot be periodic")
+        self._segments[at] = dataclasses.replace(old, kind=kind, q=q, h=h)
+        if kind != old.kind:
+            self._kinds_changed()
+        else:
+            self._fill_edges()
 
     def _kinds_changed(self):
-        """A side's kind has changed: the halo's closed cells follow it."""
+        """A side's kind has changed: the faces' kinds and the halo's closed
+        cells follow it."""
+        self._fill_edges()
         self._fill_closed_halo()
+
+    def _fill_edges(self):
+        """The kinds and values of the tile's boundary faces (``edge_arrays``):
+        each side's spec, then its segments. Along a side of a tile they are
+        the whole side's at the tile's cells, the halo corners included (a
+        decomposed run's tiles then see the faces a serial run does); beyond
+        the grid's ends a side goes on with its end cell's. A side the tile
+        shares (``_halo_kinds`` PERIODIC) is periodic along its length."""
+        (gny, gnx), (row0, col0) = self._grid_shape(), self._grid_offset()
+        for k in range(4):
+            n_tile, n_grid, offset = (self.shape[0], gny, row0) if k < 2 else (self.shape[1], gnx, col0)
+            cells = np.clip(np.arange(n_tile + 2 * G) + offset - G, 0, n_grid - 1)
+            kind, q, h = self._edge, self._edge_q, self._edge_h
+            kind[k], q[k], h[k] = self._halo_kinds[k], self._bc_q[k], self._bc_h[k]
+            if self._halo_kinds[k] == PERIODIC:
+                continue
+            for segment, (first, last) in zip(self._segments, self._segment_cells):
+                if segment.side == k:
+                    inside = np.flatnonzero((cells >= first) & (cells < last))
+                    kind[k, inside], q[k, inside], h[k, inside] = segment.kind, segment.q, segment.h
+        # the run's faces, not the tile's: every tile of a decomposed run
+        # makes the same halo exchanges
+        faces = np.array([self._kinds[k] for k in range(4)] + [s.kind for s in self._segments])
+        self._any_open = bool((faces == OPEN).any())
+        self._any_inflow = bool(((faces == DISCHARGE) | (faces == SUPERCRITICAL)).any())
+        self._any_characteristic = bool((self._edge >= DISCHARGE).any())
 
     @property
     def infiltration(self):
@@ -350,8 +433,8 @@ class CsphTvd:
 
     @property
     def boundaries(self):
-        """The boundary spec of each side, as given."""
-        return _boundary_specs(self._kinds, self._bc_q, self._bc_h)
+        """The boundary spec of each side, and its segments, as given."""
+        return _boundary_specs(self._kinds, self._bc_q, self._bc_h, self._segments)
 
     def _allocate(self):
         ny, nx = self.shape
@@ -390,6 +473,8 @@ class CsphTvd:
         # the sub-step kernels read the mask as bytes (see ``stages``)
         self._closed_u8 = self._closed_p.view(np.uint8)
         self._open = np.empty(self.shape, dtype=bool)
+        self._edge, self._edge_q, self._edge_h = edge_arrays(max(ny, nx))
+        self._fill_edges()
         self._fill_closed_halo()
 
     def _fill_closed_halo(self):
@@ -399,9 +484,9 @@ class CsphTvd:
         Rebuilt whenever a side's kind changes. Collective in a decomposed run."""
         cl = np.zeros(self._closed_p.shape)
         cl[G:-G, G:-G] = self.closed
-        fill_ghosts(cl, self._halo_kinds, 1.0, 1.0)
+        fill_ghosts(cl, self._edge, 1.0, 1.0)
         self._exchange(cl)
-        close_domain_corners(cl, self._halo_kinds)
+        close_domain_corners(cl, self._edge)
         self._closed_p[...] = cl > 0.5
         np.logical_not(self._closed_p[G:-G, G:-G], out=self._open)
 
@@ -527,7 +612,7 @@ class CsphTvd:
     def _fill_halo(self, a, parity_x, parity_y):
         """Refill the halo of one tile from the boundary conditions (the sides a
         decomposed run's tile shares are then overwritten by ``_exchange``)."""
-        fill_ghosts(a, self._halo_kinds, parity_x, parity_y)
+        fill_ghosts(a, self._edge, parity_x, parity_y)
 
     # A decomposed run (``bmi_cspk.parallel``) overrides the four hooks below;
     # for a single tile they are identities.
@@ -559,7 +644,7 @@ class CsphTvd:
                          self._u0, self._v0, self._bad, self._row_rate)
         if self._any_tile(self._bad.any()):
             self._report_bad_state()
-        fill_bed_ghosts(self._bp, self._closed_u8, self._h0, self._halo_kinds)
+        fill_bed_ghosts(self._bp, self._closed_u8, self._h0, self._edge)
         self._fill_halo(self._h0, 1.0, 1.0)
         self._fill_halo(self._hu0, -1.0, 1.0)
         self._fill_halo(self._hv0, 1.0, -1.0)
@@ -575,8 +660,8 @@ class CsphTvd:
         self._ghost_rate = 0.0
         if self._imposed_sides():
             self._ghost_rate = apply_imposed_ghosts(
-                self._h0, self._hu0, self._hv0, self._bp, self._closed_u8, self._halo_kinds,
-                self._bc_q, self._bc_h, self.gravity, self.dry_depth, False, True, *self._rate_axes)
+                self._h0, self._hu0, self._hv0, self._bp, self._closed_u8, self._edge,
+                self._edge_q, self._edge_h, self.gravity, self.dry_depth, False, True, *self._rate_axes)
             # ... except where ghost states are imposed: recomputed there
             halo_velocity(self._h0, self._hu0, self._hv0, self.dry_depth, self._u0, self._v0)
         self._exchange(self._bp, self._h0, self._hu0, self._hv0, self._u0, self._v0)
@@ -723,10 +808,10 @@ class CsphTvd:
             stages.face_fluxes(axis, self._eta_m, self._u_m, self._v_m, self._bp, self._closed_p,
                                disp, h, self._limiter_code, self._riemann_code, g, flux, scratch)
         if self._open_sides():
-            close_outfall_inflow(self._fx, self._fy, self._halo_kinds)
+            close_outfall_inflow(self._fx, self._fy, self._edge)
         if self._inflow_sides():
-            impose_inflow_discharge(self._fx, self._fy, self._h0, self._closed_u8, self._halo_kinds,
-                                    self._bc_q)
+            impose_inflow_discharge(self._fx, self._fy, self._h0, self._closed_u8, self._edge,
+                                    self._edge_q)
 
         stages.positivity_factors(tau, dx, dy, self._h1, self._closed_u8, self._fx, self._fy,
                                   self._theta)
@@ -748,18 +833,16 @@ class CsphTvd:
         self.last_dt = tau
         self.n_steps += 1
 
-    # Checked per call (a BMI caller may change a side between steps): a run
-    # without open, inflow or level sides never compiles their kernels.
+    # Kept by ``_fill_edges`` (a BMI caller may change a side between steps):
+    # a run without open, inflow or level faces never compiles their kernels.
     def _characteristic_sides(self):
-        return bool((self._halo_kinds >= DISCHARGE).any())
+        return self._any_characteristic
 
     def _open_sides(self):
-        # the run's sides, not the tile's: every tile of a decomposed run
-        # makes the same halo exchanges
-        return bool((self._kinds == OPEN).any())
+        return self._any_open
 
     def _inflow_sides(self):
-        return bool(((self._kinds == DISCHARGE) | (self._kinds == SUPERCRITICAL)).any())
+        return self._any_inflow
 
     def _imposed_sides(self):
         return self._characteristic_sides() or self._open_sides()
@@ -767,7 +850,7 @@ class CsphTvd:
     def _fill_stage_halo(self, a, held, parity_x, parity_y):
         self._fill_halo(a, parity_x, parity_y)
         if self._characteristic_sides():
-            hold_inflow_ghosts(a, held, self._halo_kinds)
+            hold_inflow_ghosts(a, held, self._edge)
 
     def _follow_outfalls(self, h, hu, hv, momentum):
         """The open sides' ghosts of a stage's state, whose halo is complete
@@ -775,8 +858,8 @@ class CsphTvd:
         read), and a decomposed run's halo exchanged again: the corners a tile
         cut shares are those its neighbour computed."""
         if self._open_sides():
-            apply_imposed_ghosts(h, hu, hv, self._bp, self._closed_u8, self._halo_kinds,
-                                 self._bc_q, self._bc_h, self.gravity, self.dry_depth, True,
+            apply_imposed_ghosts(h, hu, hv, self._bp, self._closed_u8, self._edge,
+                                 self._edge_q, self._edge_h, self.gravity, self.dry_depth, True,
                                  momentum, *self._rate_axes)
             self._exchange(*((h, hu, hv) if momentum else (h,)))
 
@@ -838,6 +921,7 @@ class CsphTvd:
                     riemann=self.riemann, gravity=self.gravity, coriolis=self.coriolis,
                     viscosity=self.viscosity, dry_depth=self.dry_depth,
                     friction=_FRICTION_NAMES[self._fric_kind],
+                    segments=[segment.as_mapping() for segment in self._segments],
                     infiltration=None if law is None else dict(model=law.model, **law.options))
         arrays = dict(zip(per_cell, fields))
         arrays.update(
@@ -891,8 +975,8 @@ class CsphTvd:
         solver = cls(
             fields["bed"], meta["dx"], meta["dy"], depth=fields["depth"], hu=fields["hu"],
             hv=fields["hv"], closed=fields["closed"],
-            boundaries=_boundary_specs(arrays["boundary_kinds"], arrays["boundary_q"],
-                                       arrays["boundary_h"]),
+            boundaries=dict(_boundary_specs(arrays["boundary_kinds"], arrays["boundary_q"],
+                                            arrays["boundary_h"]), segments=meta.get("segments", [])),
             courant=meta["courant"], limiter=meta["limiter"], riemann=meta["riemann"],
             gravity=meta["gravity"], coriolis=meta["coriolis"], viscosity=meta["viscosity"],
             dry_depth=meta["dry_depth"],

@@ -27,9 +27,10 @@ ValueError: boundaries: the west side is periodic but the east side is not; peri
 
 import math
 from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
 from numbers import Real
 
-from .boundaries import BOUNDARY_KINDS, DEPTH, DISCHARGE, PERIODIC, SIDES, STAGE, SUPERCRITICAL
+from .boundaries import BOUNDARY_KINDS, DEPTH, DISCHARGE, EAST, NORTH, PERIODIC, SIDES, STAGE, SUPERCRITICAL
 from .forces import FRICTION_CHEZY, FRICTION_MANNING, FRICTION_NONE
 
 __all__ = [
@@ -41,6 +42,8 @@ __all__ = [
     "friction_law",
     "parse_boundaries",
     "parse_boundary",
+    "parse_segments",
+    "segment_cells",
     "spec_kind",
 ]
 
@@ -172,17 +175,144 @@ def boundary_spec(kind: int, q: float, h: float):
 def parse_boundaries(boundaries, key: str = "boundaries") -> dict[str, tuple[int, float, float]]:
     """The ``(kind, q, h)`` codes of each side of ``boundaries``: one spec for
     all four sides, or a mapping from any of ``west``, ``east``, ``south``,
-    ``north`` to a spec (the sides left out are walls). Periodic sides must
-    come in opposite pairs."""
+    ``north`` to a spec (the sides left out are walls), with ``segments``
+    as :func:`parse_segments` reads them (checked here too). Periodic sides
+    must come in opposite pairs."""
     one_spec = isinstance(boundaries, str) or (
         isinstance(boundaries, Mapping) and boundaries and set(boundaries) <= set(_BOUNDARY_VALUE_KEYS))
     if one_spec or not isinstance(boundaries, Mapping):
         codes = dict.fromkeys(SIDES, parse_boundary(boundaries, key))
     else:
-        check_keys(boundaries, SIDES, key)
+        check_keys(boundaries, (*SIDES, "segments"), key)
         codes = {side: parse_boundary(boundaries.get(side, "wall"), f"{key}.{side}") for side in SIDES}
     check_periodic_pairs({side: code[0] for side, code in codes.items()}, key)
+    _parse_segments(boundaries, codes, key)
     return codes
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A stretch of one side with a spec of its own: the boundary faces whose
+    centres lie between ``start`` and ``end`` (points ``(x, y)`` on the side,
+    in the solver's coordinates: the south-west corner of the grid at
+    ``(0, 0)``), with the codes ``(kind, q, h)`` of :func:`parse_boundary`."""
+
+    name: str
+    side: int
+    start: tuple[float, float]
+    end: tuple[float, float]
+    kind: int
+    q: float
+    h: float
+
+    @property
+    def spec(self):
+        return boundary_spec(self.kind, self.q, self.h)
+
+    def as_mapping(self) -> dict:
+        """The segment as :func:`parse_segments` reads it."""
+        return {"name": self.name, "side": SIDES[self.side], "from": list(self.start),
+                "to": list(self.end), "spec": self.spec}
+
+
+_SEGMENT_KEYS = ("name", "side", "from", "to", "spec")
+
+
+def _point(value, key: str) -> tuple[float, float]:
+    if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Iterable):
+        raise ValueError(f"{key} must be a point [x, y]; got {value!r}")
+    point = tuple(value)
+    if len(point) != 2:
+        raise ValueError(f"{key} must be a point [x, y]; got {value!r}")
+    return as_number(point[0], f"{key}[0]"), as_number(point[1], f"{key}[1]")
+
+
+def parse_segments(boundaries, key: str = "boundaries") -> list[Segment]:
+    """The segments of ``boundaries`` (as :func:`parse_boundaries` reads it):
+    its ``segments`` list, each entry a mapping of ``side`` (a side's name),
+    ``from`` and ``to`` (points ``[x, y]`` on that side), ``spec`` (a boundary
+    spec, not periodic) and an optional ``name`` (default ``segment<k>``, k
+    its place in the list; names are unique). A periodic side takes no
+    segment. Where the segments lie on the grid is :func:`segment_cells`."""
+    codes = parse_boundaries(boundaries, key)
+    return _parse_segments(boundaries, codes, key)
+
+
+def _parse_segments(boundaries, codes, key):
+    raw = boundaries.get("segments", ()) if isinstance(boundaries, Mapping) else ()
+    if isinstance(raw, (str, bytes, Mapping)) or not isinstance(raw, Iterable):
+        raise ValueError(f"{key}.segments must be a list of segments; got {raw!r}")
+    segments, names = [], set()
+    for k, entry in enumerate(raw):
+        at = f"{key}.segments[{k}]"
+        check_keys(entry, _SEGMENT_KEYS, at)
+        for name in ("side", "from", "to", "spec"):
+            if name not in entry:
+                raise ValueError(f"{at}.{name} is missing (a segment gives side, from, to and spec)")
+        side = entry["side"]
+        if side not in SIDES:
+            raise ValueError(f"{at}.side must be one of {', '.join(SIDES)}; got {side!r}")
+        if codes[side][0] == PERIODIC:
+            raise ValueError(f"{at}.side: the {side} side is periodic; a periodic side takes no segments")
+        kind, q, h = parse_boundary(entry["spec"], f"{at}.spec")
+        if kind == PERIODIC:
+            raise ValueError(f"{at}.spec: a segment cannot be periodic (only a whole pair of sides is)")
+        name = entry.get("name", f"segment{k}")
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"{at}.name must be a non-empty string; got {name!r}")
+        if name in names:
+            raise ValueError(f"{at}.name: {name!r} names another segment too")
+        names.add(name)
+        segments.append(Segment(name, SIDES.index(side), _point(entry["from"], f"{at}.from"),
+                                _point(entry["to"], f"{at}.to"), kind, q, h))
+    return segments
+
+
+def segment_cells(segments: Iterable[Segment], dx: float, dy: float, shape: tuple[int, int],
+                  key: str = "boundaries", *, origin: tuple[float, float] = (0.0, 0.0)) -> list[tuple[int, int]]:
+    """The cells ``[first, last)`` along its side of each segment, on a grid
+    of ``shape`` ``(ny, nx)`` cells of ``dx`` by ``dy`` whose south-west
+    corner is at ``origin`` (cell ``t``'s face centre ``(t + 0.5) dx`` or
+    ``dy`` along the side from there). A cell belongs to a
+    segment when its face centre lies within ``[from, to]``. ValueErrors name
+    the segment (``key.segments[k]``, k its place in the list given) for one
+    whose points lie off its side (more than half a cell from the side's
+    line) or beyond its ends, that holds no face centre, or that shares a
+    cell with another segment."""
+    ny, nx = shape
+    cells, taken = [], {}
+    for k, segment in enumerate(segments):
+        at = f"{key}.segments[{k}] ({segment.name!r})"
+        x_side = segment.side < 2
+        spacing, across = (dy, dx) if x_side else (dx, dy)
+        n_along = ny if x_side else nx
+        line = (nx * dx if segment.side == EAST else 0.0) if x_side else (ny * dy if segment.side == NORTH else 0.0)
+        along = []
+        for name, point in (("from", segment.start), ("to", segment.end)):
+            x, y = point[0] - origin[0], point[1] - origin[1]
+            off, position = (x, y) if x_side else (y, x)
+            if abs(off - line) > 0.5 * across:
+                axis, at_line = ("x", line + origin[0]) if x_side else ("y", line + origin[1])
+                raise ValueError(f"{at}.{name}: {list(point)} is not on the {SIDES[segment.side]} side "
+                                 f"({axis} = {at_line:g}, within half a cell)")
+            slack = 1e-9 * spacing
+            if not -slack <= position <= n_along * spacing + slack:
+                start = origin[1] if x_side else origin[0]
+                raise ValueError(f"{at}.{name}: {list(point)} lies beyond the ends of the "
+                                 f"{SIDES[segment.side]} side ({start:g} to {start + n_along * spacing:g} "
+                                 f"along it)")
+            along.append(position / spacing - 0.5)
+        low, high = sorted(along)
+        first, last = max(math.ceil(low), 0), min(math.floor(high), n_along - 1) + 1
+        if last <= first:
+            raise ValueError(f"{at}: from {list(segment.start)} to {list(segment.end)} holds no "
+                             "cell's face centre (a segment is at least one face long)")
+        for other, (side, o_first, o_last) in taken.items():
+            if side == segment.side and first < o_last and o_first < last:
+                raise ValueError(f"{at} overlaps {other} on the {SIDES[side]} side")
+        taken[at] = (segment.side, first, last)
+        cells.append((first, last))
+    return cells
 
 
 def check_periodic_pairs(kinds: Mapping[str, int], key: str = "boundaries") -> None:

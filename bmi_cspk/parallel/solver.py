@@ -290,6 +290,12 @@ class DistributedCsphTvd(CsphTvd):
         self._halo = HaloExchange(self.comm, neighbours, (ny + 2 * G, nx + 2 * G))
         super()._allocate()
 
+    def _grid_shape(self):
+        return self.global_shape
+
+    def _grid_offset(self):
+        return self.tile.rows.start, self.tile.cols.start
+
     def _set_halo_kinds(self):
         self._halo_kinds = np.where(self._shared, PERIODIC, self._kinds).astype(np.int64)
 
