@@ -110,7 +110,7 @@ def test_bad_decompositions_raise_naming_the_problem(call, message):
 
 def test_an_unknown_selftest_scenario_raises_naming_the_choices():
     with pytest.raises(ValueError, match="name: unknown scenario 'bogus'; expected one of synthetic, "
-                                         "periodic, periodic_inflow, hugo"):
+                                         "periodic, periodic_inflow, segments, hugo"):
         scenario("bogus")
 
 
@@ -204,7 +204,7 @@ def _serial(name):
 RUNS = [
     pytest.param(n, layout, name, id=f"{name}-{layout[0]}x{layout[1]}")
     for n, layouts in LAUNCHES.items() for layout in layouts
-    for name in ("synthetic", "periodic", "periodic_inflow", "hugo")
+    for name in ("synthetic", "periodic", "periodic_inflow", "segments", "hugo")
 ]
 
 
@@ -291,7 +291,8 @@ def test_halo_bytes_per_step_are_the_strips_of_the_shared_sides(launched, n, lay
     spec = case["options"]["boundaries"]
     spec = spec if isinstance(spec, dict) else dict.fromkeys(("south", "west"), spec)
     periodic = (spec["south"] == "periodic", spec["west"] == "periodic")
-    fields = FIELDS_EXCHANGED_PER_STEP + (OUTFALL_FIELDS_PER_STEP if "open" in spec.values() else 0)
+    faces = [*spec.values(), *(segment["spec"] for segment in spec.get("segments", []))]
+    fields = FIELDS_EXCHANGED_PER_STEP + (OUTFALL_FIELDS_PER_STEP if "open" in faces else 0)
     expected = []
     for t in decompose(case["args"][0].shape, n, layout):
         ny, nx = t.shape

@@ -33,9 +33,10 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SCENARIOS", "hugo_dambreak", "periodic_channel", "run", "scenario", "synthetic_dambreak"]
+__all__ = ["SCENARIOS", "hugo_dambreak", "periodic_channel", "run", "scenario", "segmented_dambreak",
+           "synthetic_dambreak"]
 
-SCENARIOS = ("synthetic", "periodic", "periodic_inflow", "hugo")
+SCENARIOS = ("synthetic", "periodic", "periodic_inflow", "segments", "hugo")
 
 
 def _holes(shape, seed):
@@ -66,6 +67,32 @@ def synthetic_dambreak():
     return dict(args=(bed, 2.0), options=options, inputs={"source": 2e-5 * x / nx}, end=12.0,
                 # a hydrograph: the inflow doubles half way
                 change=(6.0, "west", {"discharge": 1.0}))
+
+
+def segmented_dambreak():
+    """A 41 x 53 dam break onto a sloping dry bed with holes, its sides in
+    segments that cross the tile cuts of every layout: an inflow segment in
+    the west wall (its discharge changes half way), an open one in the south
+    wall, a stage and a wall segment in the open north side, a wall segment
+    in the stage east side."""
+    shape = ny, nx = 41, 53
+    y, x = np.mgrid[0:ny, 0:nx].astype(float)
+    bed = 0.01 * x + 0.3 * np.exp(-((x - 30.0) ** 2 + (y - 22.0) ** 2) / 40.0)
+    closed = _holes(shape, 3)
+    bed[closed] = np.nan
+    depth = np.where((x < 18) & ~closed, np.maximum(0.8 - np.nan_to_num(bed), 0.0), 0.0)
+    segments = [
+        {"side": "west", "from": [0.0, 10.0], "to": [0.0, 60.0], "spec": {"discharge": 0.4}, "name": "inlet"},
+        {"side": "south", "from": [20.0, 0.0], "to": [90.0, 0.0], "spec": "open"},
+        {"side": "north", "from": [30.0, 82.0], "to": [80.0, 82.0], "spec": {"stage": 0.6}},
+        {"side": "north", "from": [0.0, 82.0], "to": [10.0, 82.0], "spec": "wall"},
+        {"side": "east", "from": [106.0, 30.0], "to": [106.0, 50.0], "spec": "wall"},
+    ]
+    options = dict(depth=depth, closed=closed, manning_n=0.03,
+                   boundaries={"west": "wall", "east": {"stage": 0.5}, "south": "wall", "north": "open",
+                               "segments": segments})
+    return dict(args=(bed, 2.0), options=options, end=10.0,
+                change=(5.0, "west", {"discharge": 0.8}, "inlet"))
 
 
 def periodic_channel(inflow=False):
@@ -107,11 +134,14 @@ def scenario(name, dem=None):
     """A scenario: a dict of ``args`` and ``options`` as ``CsphTvd(*args,
     **options)`` takes them, optional ``inputs`` (per-cell arrays such as
     ``source`` to set before stepping), the ``end`` time, and an optional
-    ``change`` ``(time, side, spec)`` of a boundary during the run."""
+    ``change`` ``(time, side, spec)`` of a boundary during the run, or
+    ``(time, side, spec, segment)`` of a segment's."""
     if name == "synthetic":
         return synthetic_dambreak()
     if name in ("periodic", "periodic_inflow"):
         return periodic_channel(inflow=name == "periodic_inflow")
+    if name == "segments":
+        return segmented_dambreak()
     if name == "hugo":
         return hugo_dambreak(dem)
     raise ValueError(f"name: unknown scenario {name!r}; expected one of {', '.join(SCENARIOS)}")
@@ -132,7 +162,7 @@ def run(solver, case, start=None):
     end, change = share((case["end"], case.get("change")) if on_root else None)
     if change is not None and (start is None or start < change[0]):
         solver.run_until(change[0])
-        solver.set_boundary(change[1], change[2])
+        solver.set_boundary(change[1], change[2], segment=change[3] if len(change) > 3 else None)
     solver.run_until(end)
     return solver
 
