@@ -444,10 +444,9 @@ _BOUNDARY_SERIES_QUANTITIES = {"discharge": "unit_discharge", "depth": "depth", 
 
 
 def _parse_boundaries(raw: Any, folder: Path) -> tuple[dict, dict]:
-    """The boundary specs of each side (values at t = 0) and the values given
-    as hydrographs (:func:`bmi_cspk.forcing.parse_series`) by side."""
-    from bmi_cspk.forcing import parse_series
-
+    """The boundary specs of each side and segment (values at t = 0) and the
+    values given as hydrographs (:func:`bmi_cspk.forcing.parse_series`) by
+    side, or by ``segments[k].spec`` for the k-th segment."""
     one_spec = (isinstance(raw, Mapping) and raw and set(raw) <= set(_BOUNDARY_SERIES_QUANTITIES)
                 and any(isinstance(value, Mapping) for value in raw.values()))
     sides = dict.fromkeys(SIDES, raw) if one_spec else raw
@@ -455,16 +454,16 @@ def _parse_boundaries(raw: Any, folder: Path) -> tuple[dict, dict]:
     if isinstance(sides, Mapping):
         numbers = {}
         for side, spec in sides.items():
-            if isinstance(spec, Mapping) and any(isinstance(v, Mapping) for v in spec.values()):
-                key = f"boundaries.{side}" if not one_spec else "boundaries"
-                check_keys(spec, _BOUNDARY_SERIES_QUANTITIES, key)
-                given = {name: parse_series(value, _BOUNDARY_SERIES_QUANTITIES[name], folder, key=f"{key}.{name}")
-                         for name, value in spec.items() if isinstance(value, Mapping)}
-                at_start = {name: value for name, value in spec.items() if name not in given}
-                for extreme in (np.min, np.max):  # the side's rule holds at every point of the series
-                    parse_boundary({**at_start, **{n: float(extreme(h.values)) for n, h in given.items()}}, key)
-                spec = {**at_start, **{name: h.value(0.0) for name, h in given.items()}}
-                series[side] = given
+            if side == "segments" and isinstance(spec, (list, tuple)):
+                entries = []
+                for k, entry in enumerate(spec):
+                    if isinstance(entry, Mapping) and "spec" in entry:
+                        key = f"segments[{k}].spec"
+                        entry = {**entry, "spec": _series_spec(entry["spec"], f"boundaries.{key}", key, folder, series)}
+                    entries.append(entry)
+                spec = entries
+            else:
+                spec = _series_spec(spec, "boundaries" if one_spec else f"boundaries.{side}", side, folder, series)
             numbers[side] = spec
         sides = numbers
     specs = {side: boundary_spec(*codes) for side, codes in parse_boundaries(sides, "boundaries").items()}
@@ -472,6 +471,24 @@ def _parse_boundaries(raw: Any, folder: Path) -> tuple[dict, dict]:
     if segments:
         specs["segments"] = [segment.as_mapping() for segment in segments]
     return specs, series
+
+
+def _series_spec(spec: Any, key: str, where: str, folder: Path, series: dict) -> Any:
+    """``spec`` with its values at t = 0, its hydrograph values added to
+    ``series[where]`` (``key`` names the spec in messages). Every point of a
+    series must be valid for the spec."""
+    from bmi_cspk.forcing import parse_series
+
+    if not (isinstance(spec, Mapping) and any(isinstance(v, Mapping) for v in spec.values())):
+        return spec
+    check_keys(spec, _BOUNDARY_SERIES_QUANTITIES, key)
+    given = {name: parse_series(value, _BOUNDARY_SERIES_QUANTITIES[name], folder, key=f"{key}.{name}")
+             for name, value in spec.items() if isinstance(value, Mapping)}
+    at_start = {name: value for name, value in spec.items() if name not in given}
+    for extreme in (np.min, np.max):  # the spec's rule holds at every point of the series
+        parse_boundary({**at_start, **{n: float(extreme(h.values)) for n, h in given.items()}}, key)
+    series[where] = given
+    return {**at_start, **{name: h.value(0.0) for name, h in given.items()}}
 
 
 def load_domain(config: Config, *, reproject: str | None = None) -> DEM:

@@ -530,12 +530,17 @@ _STEP_ROUNDS = 4
 
 class _BoundarySeries:
     """Sets the hydrograph values of the boundaries (``boundaries.<side>.<key>``
-    given as a series) with ``set_boundary`` before each step: each value is
-    the series' mean over the step (for a linear series within one piece, its
-    value at the step's middle)."""
+    and ``boundaries.segments[k].spec.<key>`` given as a series) with
+    ``set_boundary`` before each step: each value is the series' mean over
+    the step (for a linear series within one piece, its value at the step's
+    middle)."""
 
     def __init__(self, boundaries: Mapping[str, Any], series: Mapping[str, Mapping[str, Any]]):
-        self.boundaries = {side: dict(boundaries[side]) for side in series}
+        segments = {f"segments[{k}].spec": segment for k, segment in enumerate(boundaries.get("segments", ()))}
+        # where each series goes: (side, segment name or None, the spec it sets)
+        self.targets = {where: ((segments[where]["side"], segments[where]["name"], dict(segments[where]["spec"]))
+                                if where in segments else (where, None, dict(boundaries[where])))
+                        for where in series}
         self.series = series
 
     def next_change(self, t: float) -> float:
@@ -543,13 +548,13 @@ class _BoundarySeries:
                    default=math.inf)
 
     def apply(self, solver, t0: float, t1: float) -> None:
-        for side, values in self.series.items():
-            spec = self.boundaries[side]
+        for where, values in self.series.items():
+            side, segment, spec = self.targets[where]
             for name, hydrograph in values.items():
                 mean = hydrograph.mean(t0, t1)
                 # a mean of values >= 0 may come out an ulp below 0 (a difference of integrals)
                 spec[name] = mean if name == "stage" else max(mean, 0.0)
-            solver.set_boundary(side, spec)
+            solver.set_boundary(side, spec, segment=segment)
 
 
 @dataclass
@@ -760,7 +765,17 @@ class Simulation:
                     break
                 until = settled
             else:
+                # No fixed point: the values and the step chase each other
+                # (a rising inflow's waves shrink the stable step below the
+                # one it was set for, which then splits in two and sets the
+                # values back). Halve the step until the values set for it
+                # let the solver take all of it: a step cut short by the
+                # solver would take in a mean over a longer time than it
+                # lasted (0.4 % too much water on a linear inflow, measured).
                 self.boundary_series.apply(s, t, until)
+                while until - t > s.stable_dt():
+                    until = t + 0.5 * (until - t)
+                    self.boundary_series.apply(s, t, until)
         if self.rain is not None:
             out = s.source if self._rain_field is None else self._rain_field
             self.rain.apply(s, out, until - t, self._cfl_known, until - t if self._exact_steps else None)

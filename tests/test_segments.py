@@ -172,8 +172,10 @@ def test_config_segments_are_read_in_the_dem_crs(tmp_path):
 
 @pytest.mark.parametrize("segments, message", [
     ("[{side: west, from: [99.0, 55.0], to: [99.0, 61.0]}]", r"boundaries\.segments\[0\]\.spec is missing"),
-    ("[{side: west, from: [99.0, 55.0], to: [99.0, 61.0], spec: {discharge: {csv: q.csv}}}]",
-     r"boundaries\.segments\[0\]\.spec\.discharge must be a number"),
+    ("[{side: west, from: [99.0, 55.0], to: [99.0, 61.0], spec: {discharge: {times: [0, 1], values: [0.1, -0.1]}}}]",
+     r"boundaries\.segments\[0\]\.spec\.discharge: inflow discharge must be >= 0"),
+    ("[{side: west, from: [99.0, 55.0], to: [99.0, 61.0], spec: {flow: {value: 1}}}]",
+     r"unknown key 'boundaries\.segments\[0\]\.spec\.flow'"),
     ("[{side: west, from: [90.0, 55.0], to: [99.0, 61.0], spec: open}]", r"segments\[0\] .*\.from: .* not on the west"),
     ("{side: west}", r"boundaries\.segments must be a list"),
 ])
@@ -235,3 +237,31 @@ def test_a_tile_takes_its_slice_of_the_whole_sides_faces(layout):
     assert list(whole._edge[WEST, :G + 4]) == [DISCHARGE] * (G + 3) + [OPEN]
     assert whole._edge[2, G + 5] == STAGE and whole._edge[3, 0] == WALL
     assert PERIODIC not in whole._edge
+
+
+def test_a_segment_hydrograph_in_cspk_run_stores_its_integral(tmp_path):
+    # 0 -> 0.6 m2/s over 10 s, then 0.6 for 6 s, into 6 m of inlet
+    (tmp_path / "run.yaml").write_text(
+        "grid: {shape: [10, 12], spacing: [2.0, 2.0], origin: [1.0, 1.0]}\n"
+        "initial: {depth: 0.5}\nend_time: 16.0\noutput: {interval: 4.0, maps: []}\n"
+        "boundaries:\n  west: wall\n  segments:\n"
+        "    - side: west\n      from: [0.0, 6.0]\n      to: [0.0, 12.0]\n"
+        "      spec: {discharge: {times: [0, 10, 16], values: [0, 0.6, 0.6]}}\n")
+    from bmi_cspk.run import run_config
+
+    simulation, summary = run_config(tmp_path / "run.yaml", progress=False)
+    expected = (0.5 * 0.6 * 10.0 + 0.6 * 6.0) * 6.0
+    mb = summary.mass_balance
+    assert abs((mb["storage"] - mb["initial"]) - expected) <= 1e-12 * expected
+    assert abs(mb["boundary_inflow"] - expected) <= 1e-12 * expected
+    assert simulation.solver.boundaries["segments"][0]["spec"]["discharge"] == pytest.approx(0.6, rel=1e-12)
+
+
+def test_bmi_refuses_a_segment_hydrograph_naming_it(tmp_path):
+    from bmi_cspk.bmi import BmiCsphTvd
+
+    (tmp_path / "run.yaml").write_text(
+        "grid: {shape: [10, 12]}\nboundaries:\n  segments:\n"
+        "    - {side: west, from: [-0.5, 1.0], to: [-0.5, 3.0], spec: {discharge: {times: [0, 1], values: [0, 1]}}}\n")
+    with pytest.raises(ValueError, match=r"boundaries\.segments\[0\]\.spec\.discharge: a hydrograph"):
+        BmiCsphTvd().initialize(str(tmp_path / "run.yaml"))
