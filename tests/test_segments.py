@@ -239,22 +239,31 @@ def test_a_tile_takes_its_slice_of_the_whole_sides_faces(layout):
     assert PERIODIC not in whole._edge
 
 
-def test_a_segment_hydrograph_in_cspk_run_stores_its_integral(tmp_path):
-    # 0 -> 0.6 m2/s over 10 s, then 0.6 for 6 s, into 6 m of inlet
+SERIES = "{discharge: {times: [0, 10, 16], values: [0, 0.6, 0.6]}}"
+
+
+@pytest.mark.parametrize("boundaries, length", [
+    pytest.param("  west: wall\n  segments:\n"
+                 f"    - {{side: west, from: [0.0, 6.0], to: [0.0, 12.0], spec: {SERIES}}}\n", 6.0, id="segment"),
+    # the whole side, whose steps the driver fitted to its values without a fixed point
+    pytest.param(f"  west: {SERIES}\n", 20.0, id="side"),
+])
+def test_a_hydrograph_inflow_in_cspk_run_stores_its_integral(tmp_path, boundaries, length):
+    # 0 -> 0.6 m2/s over 10 s, then 0.6 for 6 s
     (tmp_path / "run.yaml").write_text(
         "grid: {shape: [10, 12], spacing: [2.0, 2.0], origin: [1.0, 1.0]}\n"
         "initial: {depth: 0.5}\nend_time: 16.0\noutput: {interval: 4.0, maps: []}\n"
-        "boundaries:\n  west: wall\n  segments:\n"
-        "    - side: west\n      from: [0.0, 6.0]\n      to: [0.0, 12.0]\n"
-        "      spec: {discharge: {times: [0, 10, 16], values: [0, 0.6, 0.6]}}\n")
+        f"boundaries:\n{boundaries}")
     from bmi_cspk.run import run_config
 
     simulation, summary = run_config(tmp_path / "run.yaml", progress=False)
-    expected = (0.5 * 0.6 * 10.0 + 0.6 * 6.0) * 6.0
+    expected = (0.5 * 0.6 * 10.0 + 0.6 * 6.0) * length
     mb = summary.mass_balance
     assert abs((mb["storage"] - mb["initial"]) - expected) <= 1e-12 * expected
     assert abs(mb["boundary_inflow"] - expected) <= 1e-12 * expected
-    assert simulation.solver.boundaries["segments"][0]["spec"]["discharge"] == pytest.approx(0.6, rel=1e-12)
+    given = simulation.solver.boundaries
+    spec = given["segments"][0]["spec"] if "segments" in given else given["west"]
+    assert spec["discharge"] == pytest.approx(0.6, rel=1e-12)
 
 
 def test_bmi_refuses_a_segment_hydrograph_naming_it(tmp_path):
