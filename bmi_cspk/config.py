@@ -39,7 +39,16 @@ optional):
     ``{discharge: q}`` (inflow, m2 s-1 into the domain, >= 0),
     ``{depth: h}`` (h >= 0), ``{stage: eta}`` or ``{discharge: q, depth: h}``
     (supercritical inflow, h > 0), each checked by
-    :func:`bmi_cspk.core.specs.parse_boundary`, the core's own rule.
+    :func:`bmi_cspk.core.specs.parse_boundary`, the core's own rule. The
+    mapping may hold ``segments``, a list of stretches of a side with specs of
+    their own: ``{side: west, from: [x, y], to: [x, y], spec: {discharge:
+    0.5}, name: inlet}`` (``name`` optional, default ``segment<k>``). The
+    points are in the DEM's CRS and lie on the side's line (a west side at
+    ``x0 - dx/2``, within half a cell); the faces whose centres lie between
+    them take the segment's spec, the rest of the side keeps its own.
+    Segments of a side may not overlap nor be empty, and periodic sides take
+    none (:func:`bmi_cspk.core.specs.parse_segments` and
+    :func:`~bmi_cspk.core.specs.segment_cells`).
 ``manning_n``
     Manning's n in s m^-1/3 (number >= 0 or raster path). Default: no
     Manning friction.

@@ -88,7 +88,15 @@ raises a ValueError naming its key (a missing file: FileNotFoundError).
     linear series within one piece, its value at the step's middle), and
     steps never straddle a jump of a step series. The budget books the
     boundary flow the solver computes. ``cspk run`` only: a BMI run refuses
-    hydrograph boundaries.
+    hydrograph boundaries. A segment's spec takes hydrographs the same way
+    (``boundaries.segments[k].spec.<key>``, set each step with
+    ``set_boundary(side, spec, segment=name)``)::
+
+        boundaries:
+          west: wall
+          segments:
+            - {side: west, from: [512000.0, 4620040.0], to: [512000.0, 4620060.0], name: culvert,
+               spec: {discharge: {times: [0, 600], values: [0, 2.0]}}}
 ``infiltration``
     The config's infiltration law (see :mod:`bmi_cspk.config`), e.g.
     ``{model: green_ampt, hydraulic_conductivity: ks.tif, suction_head:

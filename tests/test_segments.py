@@ -274,3 +274,17 @@ def test_bmi_refuses_a_segment_hydrograph_naming_it(tmp_path):
         "    - {side: west, from: [-0.5, 1.0], to: [-0.5, 3.0], spec: {discharge: {times: [0, 1], values: [0, 1]}}}\n")
     with pytest.raises(ValueError, match=r"boundaries\.segments\[0\]\.spec\.discharge: a hydrograph"):
         BmiCsphTvd().initialize(str(tmp_path / "run.yaml"))
+
+
+def test_bmi_runs_a_config_with_segments(tmp_path):
+    from bmi_cspk.bmi import DEPTH, BmiCsphTvd
+
+    # 1 m cells, the SW cell centre at (0, 0): the west side is x = -0.5; the face centres y = 1, 2, 3 are the inlet
+    (tmp_path / "run.yaml").write_text(
+        "grid: {shape: [6, 8]}\ninitial: {depth: 0.2}\nboundaries:\n  segments:\n"
+        "    - {side: west, from: [-0.5, 1.0], to: [-0.5, 3.0], spec: {discharge: 0.1}}\n")
+    model = BmiCsphTvd()
+    model.initialize(str(tmp_path / "run.yaml"))
+    model.update_until(5.0)
+    depth = model.get_value(DEPTH, np.empty(48))
+    assert abs(depth.sum() - (0.2 * 48 + 0.1 * 3.0 * 5.0)) <= 1e-12 * depth.sum()
