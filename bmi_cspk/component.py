@@ -14,13 +14,21 @@ is one cell of the core (node fields reshaped to ``grid.shape`` are the core's
 
 import math
 import numbers
+from collections.abc import Mapping
 
 import numpy as np
 from landlab import Component, NodeStatus, RasterModelGrid
 
 from bmi_cspk.core.infiltration import PARAMETER_NAMES, Infiltration
 from bmi_cspk.core.solver import CsphTvd
-from bmi_cspk.core.specs import friction_law, parse_boundaries, parse_boundary
+from bmi_cspk.core.specs import (
+    check_keys,
+    friction_law,
+    parse_boundaries,
+    parse_boundary,
+    parse_segments,
+    segment_cells,
+)
 
 # The node fields that are the core's arrays, by the core's name of each.
 _SHARED_FIELDS = {"surface_water__depth": "depth", "topographic__elevation": "bed"}
@@ -81,7 +89,47 @@ def _side_spec(edge, statuses):
     return "wall"
 
 
-def boundary_layout(status, boundaries=None):
+def _core_segments(segments, sides, shape, spacing, xy_of_lower_left):
+    """The component's ``boundaries["segments"]`` (Landlab edge names, points
+    on the edge's line of nodes in the grid's coordinates) as the core's
+    (side names, points in the core's coordinates: the grid's south-west
+    node at ``(dx/2, dy/2)``), and the cells ``[first, last)`` of each along
+    its edge (``sides``: the core's specs of the four sides). ValueErrors
+    name ``boundaries.segments[k]``."""
+    (ny, nx), (dy, dx), (x0, y0) = shape, spacing, xy_of_lower_left
+    if isinstance(segments, (str, bytes, Mapping)) or not isinstance(segments, (list, tuple)):
+        raise ValueError(f"boundaries.segments must be a list of segments; got {segments!r}")
+    lines = {"left": ("x", x0), "right": ("x", x0 + (nx - 1) * dx), "bottom": ("y", y0),
+             "top": ("y", y0 + (ny - 1) * dy)}
+    core = []
+    for k, entry in enumerate(segments):
+        at = f"boundaries.segments[{k}]"
+        check_keys(entry, ("name", "side", "from", "to", "spec"), at)
+        edge = entry.get("side")
+        if edge not in _EDGE_TO_SIDE:
+            raise ValueError(f"{at}.side must be one of the grid's edges {', '.join(_EDGE_TO_SIDE)}; got {edge!r}")
+        entry = {**entry, "side": _EDGE_TO_SIDE[edge]}
+        axis, line = lines[edge]
+        for name in ("from", "to"):
+            point = entry.get(name)
+            try:
+                x, y = (float(v) for v in point)
+            except (TypeError, ValueError):
+                raise ValueError(f"{at}.{name} must be a point [x, y]; got {point!r}") from None
+            across, step = (x, dx) if axis == "x" else (y, dy)
+            if not abs(across - line) <= 0.5 * step:
+                raise ValueError(f"{at}.{name}: {[x, y]} is not on the {edge} edge ({axis} = {line:g}, "
+                                 "within half a node spacing)")
+            # onto the core's side line, half a cell beyond the edge's nodes
+            outward = -0.5 if edge in ("left", "bottom") else 0.5
+            x, y = (line + outward * dx, y) if axis == "x" else (x, line + outward * dy)
+            entry[name] = [x - (x0 - 0.5 * dx), y - (y0 - 0.5 * dy)]
+        core.append(entry)
+    parsed = parse_segments({**sides, "segments": core})
+    return core, parsed, segment_cells(parsed, dx, dy, shape)
+
+
+def boundary_layout(status, boundaries=None, *, spacing=(1.0, 1.0), xy_of_lower_left=(0.0, 0.0)):
     """Map Landlab node statuses to the core's boundaries.
 
     Parameters
@@ -90,7 +138,14 @@ def boundary_layout(status, boundaries=None):
         ``grid.status_at_node`` reshaped to the grid's shape.
     boundaries : dict, optional
         Per-edge overrides, keys ``"right"``, ``"top"``, ``"left"``, ``"bottom"``,
-        values the core's boundary specs.
+        values the core's boundary specs; and ``"segments"``, stretches of an
+        edge with specs of their own: ``[{"side": "right", "from": (x, y),
+        "to": (x, y), "spec": "open", "name": "weir"}, ...]``, the points on
+        the edge's line of nodes in the grid's coordinates. The nodes of the
+        edge between the two points take the spec (they are not held), the
+        rest of the edge keeps its kind.
+    spacing, xy_of_lower_left : (float, float)
+        The grid's ``(dy, dx)`` and ``(x, y)`` of its south-west node.
 
     Returns
     -------
@@ -104,10 +159,11 @@ def boundary_layout(status, boundaries=None):
     """
     status = np.asarray(status, dtype=np.uint8)  # a plain copy, not Landlab's live array
     overrides = dict(boundaries or {})
+    segments = overrides.pop("segments", None)
     unknown = sorted(set(overrides) - set(_EDGE_TO_SIDE))
     if unknown:
         raise ValueError(
-            f"boundaries: unknown edge(s) {unknown}; use {sorted(_EDGE_TO_SIDE)}"
+            f"boundaries: unknown edge(s) {unknown}; use {sorted(_EDGE_TO_SIDE)} (or segments)"
         )
     closed = status == NodeStatus.CLOSED
     held = status == NodeStatus.FIXED_VALUE
@@ -138,6 +194,13 @@ def boundary_layout(status, boundaries=None):
             held[corner] = False
 
     parse_boundaries(sides, "boundaries and looped edges (grid.set_looped_boundaries)")
+    if segments is not None:
+        sides["segments"], parsed, cells = _core_segments(segments, sides, status.shape, spacing, xy_of_lower_left)
+        ny, nx = status.shape
+        for segment, (first, last) in zip(parsed, cells):
+            # the segment's nodes are boundary cells of its spec, not held ones
+            along = slice(first, last)
+            held[((along, 0), (along, nx - 1), (0, along), (ny - 1, along))[segment.side]] = False
     return closed, held, sides
 
 
@@ -515,7 +578,13 @@ class CsphTvdFlow(Component):
             ``"left"``, ``"bottom"``, values the core's specs: ``"wall"``,
             ``"open"``, ``"periodic"``, ``{"discharge": q}`` (inflow, m^2/s into
             the domain), ``{"depth": h}``, ``{"stage": eta}``,
-            ``{"discharge": q, "depth": h}``.
+            ``{"discharge": q, "depth": h}``; and ``"segments"``, stretches of
+            an edge with specs of their own, ``[{"side": "left", "from": (x,
+            y), "to": (x, y), "spec": {"discharge": q}, "name": "inlet"}]``
+            with the points on the edge's line of nodes in the grid's
+            coordinates: the edge's nodes between them take the spec (and are
+            not held), the rest of the edge keeps its kind (see
+            :func:`boundary_layout`).
         g : float, optional
             Acceleration due to gravity [m/s^2].
         chezy : float or array of float, optional
@@ -552,7 +621,8 @@ class CsphTvdFlow(Component):
         self._area = grid.dx * grid.dy
         self._status = grid.status_at_node.copy()
         closed, held, sides = boundary_layout(
-            self._status.reshape(self._shape), boundaries
+            self._status.reshape(self._shape), boundaries, spacing=(grid.dy, grid.dx),
+            xy_of_lower_left=tuple(grid.xy_of_lower_left)
         )
         if not np.any(~closed & ~held):
             # Landlab's perimeter nodes are FIXED_VALUE by default, and a grid of

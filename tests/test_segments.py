@@ -288,3 +288,27 @@ def test_bmi_runs_a_config_with_segments(tmp_path):
     model.update_until(5.0)
     depth = model.get_value(DEPTH, np.empty(48))
     assert abs(depth.sum() - (0.2 * 48 + 0.1 * 3.0 * 5.0)) <= 1e-12 * depth.sum()
+
+
+def test_the_landlab_component_takes_segments_in_grid_coordinates():
+    from landlab import RasterModelGrid
+
+    from bmi_cspk.component import CsphTvdFlow
+
+    # nodes at x = 100, 102, ... and y = 50, 52, ...: the left edge's nodes at y = 54, 56, 58 are the inlet
+    grid = RasterModelGrid((8, 10), xy_spacing=2.0, xy_of_lower_left=(100.0, 50.0))
+    grid.add_zeros("topographic__elevation", at="node")
+    grid.add_full("surface_water__depth", 0.5, at="node")
+    inlet = {"side": "left", "from": [100.0, 54.0], "to": [100.0, 58.0], "spec": {"discharge": 0.1}, "name": "inlet"}
+    # Landlab's perimeter nodes are FIXED_VALUE (held cells, walls beyond them), but not the inlet's
+    flow = CsphTvdFlow(grid, boundaries={"segments": [inlet]})
+    assert flow._core.boundaries["segments"][0]["from"] == [0.0, 5.0]
+    flow.run_one_step(2.0)
+    depth = grid.at_node["surface_water__depth"].reshape(grid.shape)
+    faces = flow._core.face_flux_x[:, 0]
+    assert np.array_equal(faces[2:5], np.full(3, 0.1)) and not faces[:2].any() and not faces[5:].any()
+    assert (depth[2:5, 0] > 0.5).all() and (depth[[1, 5], 0] == 0.5).all()
+    with pytest.raises(ValueError, match=r"boundaries\.segments\[0\]\.from: \[103\.5, 54\.0\] is not on the left edge"):
+        CsphTvdFlow(grid, boundaries={"segments": [dict(inlet, **{"from": [103.5, 54.0]})]})
+    with pytest.raises(ValueError, match=r"boundaries\.segments\[0\]\.side must be one of the grid's edges"):
+        CsphTvdFlow(grid, boundaries={"segments": [dict(inlet, side="west")]})
