@@ -85,6 +85,22 @@ def test_a_lake_at_rest_against_mixed_sides_stays_at_rest(south):
     assert np.abs(s.depth - depth).max() < 1e-12
 
 
+def test_a_flat_lake_at_rest_stays_at_rest_beside_quiet_inflow_and_depth_segments():
+    # (a discharge ghost takes its depth from the flat-bed invariant: at rest only over a flat bed,
+    # as for a whole discharge side)
+    segments = [
+        {"side": "west", "from": [0, 3.0], "to": [0, 6.0], "spec": {"discharge": 0.0}},
+        {"side": "west", "from": [0, 8.0], "to": [0, 12.0], "spec": {"depth": 0.4}},
+        {"side": "south", "from": [0.0, 0], "to": [4.0, 0], "spec": {"discharge": 0.0, "depth": 0.4}},
+        {"side": "north", "from": [10.0, 12], "to": [14.0, 12], "spec": {"discharge": 0.0}},
+    ]
+    s = CsphTvd(np.zeros((12, 14)), 1.0, depth=0.4, boundaries={"east": "open", "segments": segments})
+    s.run_until(20.0)
+    assert s.n_steps > 100
+    assert np.abs(s.hu).max() < 1e-12 and np.abs(s.hv).max() < 1e-12
+    assert np.abs(s.depth - 0.4).max() < 1e-12
+
+
 def test_an_open_segment_in_a_wall_drains_a_basin_through_it_alone():
     ny, nx = 12, 16
     x = np.arange(nx) + 0.5
