@@ -65,6 +65,7 @@ from .specs import (
     friction_law,
     parse_boundaries,
     parse_boundary,
+    parse_segment_spec,
     parse_segments,
     segment_cells,
 )
@@ -377,9 +378,7 @@ class CsphTvd:
                              f"{', '.join(map(repr, names)) or 'none'}")
         at = next(n for n, s in enumerate(self._segments) if s.name == name)
         old = self._segments[at]
-        kind, q, h = parse_boundary(spec, f"boundaries.segments[{at}].spec")
-        if kind == PERIODIC:
-            raise ValueError(f"boundaries.segments[{at}].spec: a segment cannot be periodic")
+        kind, q, h = parse_segment_spec(spec, f"boundaries.segments[{at}].spec")
         self._segments[at] = dataclasses.replace(old, kind=kind, q=q, h=h)
         if kind != old.kind:
             self._kinds_changed()

@@ -42,6 +42,7 @@ __all__ = [
     "friction_law",
     "parse_boundaries",
     "parse_boundary",
+    "parse_segment_spec",
     "parse_segments",
     "segment_cells",
     "spec_kind",
@@ -254,9 +255,7 @@ def _parse_segments(boundaries, codes, key):
             raise ValueError(f"{at}.side must be one of {', '.join(SIDES)}; got {side!r}")
         if codes[side][0] == PERIODIC:
             raise ValueError(f"{at}.side: the {side} side is periodic; a periodic side takes no segments")
-        kind, q, h = parse_boundary(entry["spec"], f"{at}.spec")
-        if kind == PERIODIC:
-            raise ValueError(f"{at}.spec: a segment cannot be periodic (only a whole pair of sides is)")
+        kind, q, h = parse_segment_spec(entry["spec"], f"{at}.spec")
         name = entry.get("name", f"segment{k}")
         if not isinstance(name, str) or not name:
             raise ValueError(f"{at}.name must be a non-empty string; got {name!r}")
@@ -266,6 +265,15 @@ def _parse_segments(boundaries, codes, key):
         segments.append(Segment(name, SIDES.index(side), _point(entry["from"], f"{at}.from"),
                                 _point(entry["to"], f"{at}.to"), kind, q, h))
     return segments
+
+
+def parse_segment_spec(spec, key: str) -> tuple[int, float, float]:
+    """A segment's spec as :func:`parse_boundary` reads it, but never
+    periodic (only a whole pair of sides is)."""
+    kind, q, h = parse_boundary(spec, key)
+    if kind == PERIODIC:
+        raise ValueError(f"{key}: a segment cannot be periodic (only a whole pair of sides is)")
+    return kind, q, h
 
 
 def segment_cells(segments: Iterable[Segment], dx: float, dy: float, shape: tuple[int, int],
