@@ -14,7 +14,14 @@ and north sides), ``edge_q`` and ``edge_h`` its discharge and depth or
 stage. A side carries one spec, or several along its length (segments of a
 side, ``bmi_cspk.core.specs.parse_segments``); the halo corners beyond a
 side's ends (``t < G`` and ``t >= n + G``) take the kind of the side's end
-cell. A periodic side is periodic along its whole length. ``fill_ghosts`` applies the geometric part
+cell. A periodic side is periodic along its whole length. Where two kinds
+meet along a side, each ghost follows the rule of its own face, with its
+own bed: unlike a halo corner (``close_domain_corners``) a ghost beside a
+junction is the face neighbour of one edge cell, whose rule sets its depth
+and bed together, so its surface stands where that rule puts it (a lake
+at rest against a wall with a stage segment at its level, or an open one,
+sees its own level in both ghosts and stays at rest: ``tests/test_segments.py``);
+a junction needs no closed cells. ``fill_ghosts`` applies the geometric part
 (mirror, copy, wrap) to one field; ``apply_imposed_ghosts`` overwrites depth
 and momentum on the open sides and on the characteristic ones (discharge,
 depth, stage, supercritical inflow) from the state of the boundary cells;
@@ -108,23 +115,20 @@ def _fill_x(a, edge, parity, j0, j1, west, east):
     for j in range(j0, j1):
         kind_w, kind_e = edge[WEST, j], edge[EAST, j]
         for k in range(G):
-            # west ghost column i0-1-k
-            if not west:
-                pass
-            elif kind_w == WALL:
-                a[j, i0 - 1 - k] = parity * a[j, i0 + k]
-            elif kind_w == PERIODIC:
-                a[j, i0 - 1 - k] = a[j, i1 - k]
-            else:
-                a[j, i0 - 1 - k] = a[j, i0]
-            if not east:
-                pass
-            elif kind_e == WALL:
-                a[j, i1 + 1 + k] = parity * a[j, i1 - k]
-            elif kind_e == PERIODIC:
-                a[j, i1 + 1 + k] = a[j, i0 + k]
-            else:
-                a[j, i1 + 1 + k] = a[j, i1]
+            if west:  # the ghost column i0-1-k
+                if kind_w == WALL:
+                    a[j, i0 - 1 - k] = parity * a[j, i0 + k]
+                elif kind_w == PERIODIC:
+                    a[j, i0 - 1 - k] = a[j, i1 - k]
+                else:
+                    a[j, i0 - 1 - k] = a[j, i0]
+            if east:
+                if kind_e == WALL:
+                    a[j, i1 + 1 + k] = parity * a[j, i1 - k]
+                elif kind_e == PERIODIC:
+                    a[j, i1 + 1 + k] = a[j, i0 + k]
+                else:
+                    a[j, i1 + 1 + k] = a[j, i1]
 
 
 @njit(cache=True)
