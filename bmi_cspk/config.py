@@ -39,7 +39,16 @@ optional):
     ``{discharge: q}`` (inflow, m2 s-1 into the domain, >= 0),
     ``{depth: h}`` (h >= 0), ``{stage: eta}`` or ``{discharge: q, depth: h}``
     (supercritical inflow, h > 0), each checked by
-    :func:`bmi_cspk.core.specs.parse_boundary`, the core's own rule.
+    :func:`bmi_cspk.core.specs.parse_boundary`, the core's own rule. The
+    mapping may hold ``segments``, a list of stretches of a side with specs of
+    their own: ``{side: west, from: [x, y], to: [x, y], spec: {discharge:
+    0.5}, name: inlet}`` (``name`` optional, default ``segment<k>``). The
+    points are in the DEM's CRS and lie on the side's line (a west side at
+    ``x0 - dx/2``, within half a cell); the faces whose centres lie between
+    them take the segment's spec, the rest of the side keeps its own.
+    Segments of a side may not overlap nor be empty, and periodic sides take
+    none (:func:`bmi_cspk.core.specs.parse_segments` and
+    :func:`~bmi_cspk.core.specs.segment_cells`).
 ``manning_n``
     Manning's n in s m^-1/3 (number >= 0 or raster path). Default: no
     Manning friction.
@@ -116,6 +125,8 @@ from bmi_cspk.core.specs import (
     friction_law,
     parse_boundaries,
     parse_boundary,
+    parse_segments,
+    segment_cells,
 )
 
 if TYPE_CHECKING:
@@ -442,10 +453,9 @@ _BOUNDARY_SERIES_QUANTITIES = {"discharge": "unit_discharge", "depth": "depth", 
 
 
 def _parse_boundaries(raw: Any, folder: Path) -> tuple[dict, dict]:
-    """The boundary specs of each side (values at t = 0) and the values given
-    as hydrographs (:func:`bmi_cspk.forcing.parse_series`) by side."""
-    from bmi_cspk.forcing import parse_series
-
+    """The boundary specs of each side and segment (values at t = 0) and the
+    values given as hydrographs (:func:`bmi_cspk.forcing.parse_series`) by
+    side, or by ``segments[k].spec`` for the k-th segment."""
     one_spec = (isinstance(raw, Mapping) and raw and set(raw) <= set(_BOUNDARY_SERIES_QUANTITIES)
                 and any(isinstance(value, Mapping) for value in raw.values()))
     sides = dict.fromkeys(SIDES, raw) if one_spec else raw
@@ -453,20 +463,41 @@ def _parse_boundaries(raw: Any, folder: Path) -> tuple[dict, dict]:
     if isinstance(sides, Mapping):
         numbers = {}
         for side, spec in sides.items():
-            if isinstance(spec, Mapping) and any(isinstance(v, Mapping) for v in spec.values()):
-                key = f"boundaries.{side}" if not one_spec else "boundaries"
-                check_keys(spec, _BOUNDARY_SERIES_QUANTITIES, key)
-                given = {name: parse_series(value, _BOUNDARY_SERIES_QUANTITIES[name], folder, key=f"{key}.{name}")
-                         for name, value in spec.items() if isinstance(value, Mapping)}
-                at_start = {name: value for name, value in spec.items() if name not in given}
-                for extreme in (np.min, np.max):  # the side's rule holds at every point of the series
-                    parse_boundary({**at_start, **{n: float(extreme(h.values)) for n, h in given.items()}}, key)
-                spec = {**at_start, **{name: h.value(0.0) for name, h in given.items()}}
-                series[side] = given
+            if side == "segments" and isinstance(spec, (list, tuple)):
+                entries = []
+                for k, entry in enumerate(spec):
+                    if isinstance(entry, Mapping) and "spec" in entry:
+                        key = f"segments[{k}].spec"
+                        entry = {**entry, "spec": _series_spec(entry["spec"], f"boundaries.{key}", key, folder, series)}
+                    entries.append(entry)
+                spec = entries
+            else:
+                spec = _series_spec(spec, "boundaries" if one_spec else f"boundaries.{side}", side, folder, series)
             numbers[side] = spec
         sides = numbers
     specs = {side: boundary_spec(*codes) for side, codes in parse_boundaries(sides, "boundaries").items()}
+    segments = parse_segments(sides, "boundaries")
+    if segments:
+        specs["segments"] = [segment.as_mapping() for segment in segments]
     return specs, series
+
+
+def _series_spec(spec: Any, key: str, where: str, folder: Path, series: dict) -> Any:
+    """``spec`` with its values at t = 0, its hydrograph values added to
+    ``series[where]`` (``key`` names the spec in messages). Every point of a
+    series must be valid for the spec."""
+    from bmi_cspk.forcing import parse_series
+
+    if not (isinstance(spec, Mapping) and any(isinstance(v, Mapping) for v in spec.values())):
+        return spec
+    check_keys(spec, _BOUNDARY_SERIES_QUANTITIES, key)
+    given = {name: parse_series(value, _BOUNDARY_SERIES_QUANTITIES[name], folder, key=f"{key}.{name}")
+             for name, value in spec.items() if isinstance(value, Mapping)}
+    at_start = {name: value for name, value in spec.items() if name not in given}
+    for extreme in (np.min, np.max):  # the spec's rule holds at every point of the series
+        parse_boundary({**at_start, **{n: float(extreme(h.values)) for n, h in given.items()}}, key)
+    series[where] = given
+    return {**at_start, **{name: h.value(0.0) for name, h in given.items()}}
 
 
 def load_domain(config: Config, *, reproject: str | None = None) -> DEM:
@@ -518,6 +549,22 @@ def cell_field(value: float | Path, key: str, domain: DEM, *, minimum: float) ->
     return np.where(domain.closed, 0.0, data)
 
 
+def solver_boundaries(boundaries: Mapping, domain: DEM) -> dict:
+    """The boundary specs of a config (``Config.boundaries``) as the solver
+    takes them on ``domain``: the segments' points, given in the DEM's CRS,
+    checked on its grid (messages show them as given) and moved to the
+    solver's coordinates (the grid's south-west corner at ``(0, 0)``)."""
+    specs = dict(boundaries)
+    segments = parse_segments(specs, "boundaries")
+    if segments:
+        corner = (domain.x0 - 0.5 * domain.dx, domain.y0 - 0.5 * domain.dy)
+        segment_cells(segments, domain.dx, domain.dy, domain.shape, "boundaries", origin=corner)
+        specs["segments"] = [
+            {**segment.as_mapping(), "from": [segment.start[0] - corner[0], segment.start[1] - corner[1]],
+             "to": [segment.end[0] - corner[0], segment.end[1] - corner[1]]} for segment in segments]
+    return specs
+
+
 def build_solver(config: Config, domain: DEM | None = None):
     """Create the :class:`~bmi_cspk.core.solver.CsphTvd` that ``config``
     describes, on ``domain`` (default: :func:`load_domain` of ``config``).
@@ -550,7 +597,7 @@ def build_solver(config: Config, domain: DEM | None = None):
         domain.dx,
         domain.dy,
         depth=depth,
-        boundaries=dict(config.boundaries),
+        boundaries=solver_boundaries(config.boundaries, domain),
         closed=domain.closed,
         courant=config.courant,
         limiter=config.limiter,
