@@ -140,3 +140,34 @@ def test_limiter_and_solver_codes_are_compile_time_constants_in_compiled_code():
     assert limited_slope(1.0, 3.0, LIMITERS["superbee"]) == superbee(1.0, 3.0)
     args = (1.0, 0.5, 0.1, 0.5, 0.2, 0.0, GRAVITY)
     assert riemann_flux(RIEMANN_SOLVERS["hllc"], *args) == hllc_flux(*args)
+
+
+# ------------------------------------------------- wet/dry faces (issue 13)
+def test_edge_level_is_the_papers_rule_at_a_step_and_the_bed_on_a_slope():
+    from bmi_cspk.core.sph import WATERFALL, bed_slope, classify_neighbour, edge_level
+    # a vertical step down to k, flat on i's side: minmod plane flat, e = b_i
+    rise = bed_slope(1.0, 0.0, 1.0, 0, 0)
+    assert rise == 0.0 and edge_level(1.0, 0.0, rise) == 1.0
+    # a smooth slope: e = b_k, and a 1 mm film's downhill neighbour is real
+    rise = bed_slope(1.0, 0.9, 1.1, 0, 0)
+    assert edge_level(1.0, 0.9, rise) == 0.9
+    assert classify_neighbour(1.001, edge_level(1.0, 0.9, rise), 0.901, 0.9, 0) != WATERFALL
+    # a closed neighbour's bed means nothing: no plane
+    assert bed_slope(1.0, 0.9, 1.1, 1, 0) == 0.0
+
+
+def test_lake_at_rest_in_a_paraboloid_stays_exactly_at_rest():
+    # Shoreline cells with a one-sided bed slope and a piecewise-linear
+    # waterfall rule all around the circle: still exactly at rest.
+    from bmi_cspk import analytic
+    from bmi_cspk.core.solver import CsphTvd
+    c = (np.arange(40) + 0.5) * 0.1 - 2.0
+    x, y = np.meshgrid(c, c)
+    bed = analytic.thacker_bed(x, 1.0, 0.1, y=y)
+    depth = np.maximum(0.03 - bed, 0.0)
+    s = CsphTvd(bed, 0.1, depth=depth)
+    for _ in range(100):
+        s.step()
+    # (round-off of the absolute elevations in (13) only, as on any bed)
+    assert np.abs(s.depth - depth).max() <= 1e-15
+    assert np.abs(s.velocity()).max() <= 1e-12

@@ -25,7 +25,7 @@ from numba import njit, prange
 from .boundaries import G
 from .limiters import limited_slope, minmod
 from .riemann import riemann_flux
-from .sph import REAL, WATERFALL, classify_neighbour
+from .sph import REAL, WATERFALL, bed_slope, classify_neighbour, edge_level
 
 # The helpers of the face loop, inlined into it by LLVM whatever their size
 # (``forceinline``); a loop body with a call left in it does not vectorise.
@@ -34,6 +34,11 @@ from .sph import REAL, WATERFALL, classify_neighbour
 # the cached kernel. Selects only, no branches; ``error_model="numpy"`` lets a
 # masked-out division by zero give inf instead of raising.
 INLINED = dict(error_model="numpy", forceinline=True)
+# Largest half bed step of a shoreline cell's one-sided bed slope, in units of
+# its depth (``_slopes``). Uncapped, films on steep relief blew up; 10 keeps
+# most of the gain (2-D paraboloid, N = 100, 3T: L1 0.025, 0.021 uncapped; a
+# cap of 1 lost a third of it; README "Accuracy: where it goes").
+SHORE_BED_CAP = 10.0
 
 
 @njit(**INLINED)
@@ -47,15 +52,16 @@ def _inverse_distance(d_c, d_k, h):
 
 
 @njit(**INLINED)
-def _neighbour(eta_c, un_c, ut_c, b_c, closed_k, eta_k, un_k, ut_k, b_k, inv_k, inv_h):
+def _neighbour(eta_c, un_c, ut_c, b_c, closed_k, eta_k, un_k, ut_k, b_k, inv_k, inv_h, edge):
     """A neighbour as the reconstruction sees it: itself, or the virtual
     particle of the paper's rule (walls and waterfalls reflect the cell's own
     velocity and sit at the fixed spacing ``h = 1 / inv_h``, not at the
-    distance ``1 / inv_k`` of the moving particles). Returns ``(eta, u_n, u_t,
+    distance ``1 / inv_k`` of the moving particles; a waterfall's surface is
+    the edge level ``edge``, ``sph.edge_level``). Returns ``(eta, u_n, u_t,
     1 / distance, is_real)``."""
-    kind = classify_neighbour(eta_c, b_c, eta_k, b_k, closed_k)
+    kind = classify_neighbour(eta_c, edge, eta_k, b_k, closed_k)
     real = kind == REAL
-    eta = eta_k if real else (b_c if kind == WATERFALL else eta_c)
+    eta = eta_k if real else (edge if kind == WATERFALL else eta_c)
     return eta, (un_k if real else un_c), (ut_k if real else ut_c), (inv_k if real else inv_h), real
 
 
@@ -67,21 +73,42 @@ def _slopes(eta_c, un_c, ut_c, b_c, closed_p, eta_p, un_p, ut_p, b_p, inv_p,
     its bed's minmod step: ``(s_eta, s_un, s_ut, half_db)``. They are the same
     for both faces of the cell.
 
+    The neighbours are classified by the paper's rule for a piecewise-linear
+    bed (``sph.edge_level``, with the bed's minmod plane ``rise`` of the
+    cell): at a vertical step the paper's rule, on a smooth slope a thin
+    film's downhill neighbour is real.
+
     The bed does not move with the particles: its minmod slope is taken over
-    the fixed centres and only between real neighbours. On a smooth slope both
-    sides of a face then see the same bed, so the hydrostatic reconstruction
-    costs no O(h) depth there (cell-constant beds make it first order); at a
-    step, a wall or a waterfall the bed stays the cell's, as the Lagrangian
-    stage's virtual particles see it.
+    the fixed centres between real neighbours. On a smooth slope both sides of
+    a face then see the same bed, so the hydrostatic reconstruction costs no
+    O(h) depth there (cell-constant beds make it first order). A cell at the
+    shoreline, one neighbour real and the other a wall (dry, its bed above my
+    surface), takes the one-sided slope towards the real one: its face to the
+    wet side then lies at the mid-bed as well, instead of at its own bed,
+    which cut the depth through that face by half a bed step and held water
+    in the shoreline cells (2-D paraboloid, N = 100, 3T: L1 0.082 -> 0.045;
+    README "Accuracy: where it goes"). That half step is capped at
+    ``SHORE_BED_CAP`` times the cell's depth: on steep relief a 2.6 mm film
+    beside a 2 m drop was otherwise given a metre of water on that face and
+    reached 100 m/s. Its face to the wall still meets the wall's bed, above
+    its surface: no depth, the lake at rest stays exact. At a waterfall, a
+    step or between two virtual neighbours the bed stays the cell's, as the
+    Lagrangian stage's virtual particles see it.
     """
+    rise = bed_slope(b_c, b_p, b_q, closed_p, closed_q)
     e_p, u_p, t_p, inv_p, real_p = _neighbour(eta_c, un_c, ut_c, b_c, closed_p, eta_p, un_p,
-                                              ut_p, b_p, inv_p, inv_h)
+                                              ut_p, b_p, inv_p, inv_h, edge_level(b_c, b_p, rise))
     e_q, u_q, t_q, inv_q, real_q = _neighbour(eta_c, un_c, ut_c, b_c, closed_q, eta_q, un_q,
-                                              ut_q, b_q, inv_q, inv_h)
+                                              ut_q, b_q, inv_q, inv_h, edge_level(b_c, b_q, -rise))
     s_eta = limited_slope((e_p - eta_c) * inv_p, (eta_c - e_q) * inv_q, limiter)
     s_un = limited_slope((u_p - un_c) * inv_p, (un_c - u_q) * inv_q, limiter)
     s_ut = limited_slope((t_p - ut_c) * inv_p, (ut_c - t_q) * inv_q, limiter)
-    half_db = 0.5 * minmod(b_p - b_c, b_c - b_q) if (real_p and real_q) else 0.0
+    wall_p = (closed_p != 0) | (eta_c < b_p)  # classify_neighbour's wall
+    wall_q = (closed_q != 0) | (eta_c < b_q)
+    one_sided = (b_p - b_c) if (real_p and wall_q) else ((b_c - b_q) if (real_q and wall_p) else 0.0)
+    cap = SHORE_BED_CAP * (eta_c - b_c)
+    half_db = 0.5 * minmod(b_p - b_c, b_c - b_q) if (real_p and real_q) else (
+        max(-cap, min(cap, 0.5 * one_sided)))
     return s_eta, s_un, s_ut, half_db
 
 
