@@ -29,7 +29,9 @@ The paper used minmod and HLL, the solver's defaults, with the Courant number
   stronger ratios) and the L1 convergence order over Nx = 100 -> 500 (the
   paper: first order at the bore and at the fan's kinks).
 * **Test 2** (Ritter, ``HL = 10 m`` on a dry bed, walls): the depth at the
-  dam, exactly ``4/9 HL`` for all ``t > 0``, at t = 180, 360, 540 s.
+  dam, exactly ``4/9 HL`` for all ``t > 0``, at t = 180, 360, 540 s, and its
+  convergence order at 180 s over Nx = 100/200/500 (the paper's 1.7 % and
+  0.14 % at Nx = 100 and 500 are an order of 1.55).
 * **Test 3** (Thacker's planar oscillation, 1-D, walls): bowl
   ``b = h0 ((x - 12.5 km)^2 / a^2 - 1)``, ``a = 10 km``, ``h0 = 10 m``,
   oscillation amplitude ``a / 10`` (the paper gives none of these). The
@@ -37,6 +39,14 @@ The paper used minmod and HLL, the solver's defaults, with the Courant number
   exact solution, at half and one period, and the same over the inner 90 %
   of the lens (a moving shoreline converges at first order in any standard
   scheme), with the latter's convergence order over Nx = 100, 200, 400.
+* **2-D paraboloid** (not in the paper; issue 13): Thacker's radially
+  symmetric oscillation in the bowl ``b = h0 (r^2 / a^2 - 1)``, ``a = 1 m``,
+  ``h0 = 0.1 m``, ``A = (a^2 - r0^2) / (a^2 + r0^2)`` with ``r0 = 0.8 m``, in
+  a 4 m x 4 m box with walls, no friction, ``N x N`` cells, started from the
+  exact state at t = 0 (the water at rest, shoreline radius ``sqrt(a r0)``).
+  The L1 relative depth error ``sum |h - h_exact| / sum h_exact`` at one and
+  three periods against a standard MUSCL-HR-HLL-minmod SSP-RK2 scheme at the
+  same N (the issue's measurement), and its convergence order N = 100 -> 200.
 * **Test 4** (steady flows over a bed step, 1 m at 12.5 km, and a triangle,
   1 m high, 2.5 km half-width, centred at 12.5 km): the Froude number is that
   of the imposed boundary state, of depth 10 m. Fr = 2: inflow
@@ -88,7 +98,11 @@ __all__ = [
     "dam_break_order",
     "dam_break_profile",
     "format_table",
+    "paraboloid_case",
+    "paraboloid_order",
+    "paraboloid_section",
     "ritter_case",
+    "ritter_order",
     "run_all",
     "smooth_wave_order",
     "steady_case",
@@ -125,6 +139,16 @@ PAPER_VOLUME = 1e-13  # irregular bed with steps
 PAPER_BORE_CELLS = {(20.0, 10.0): 6, (18.0, 1.8): 5, (10.0, 0.1): 5}
 
 THACKER_A, THACKER_H0, THACKER_AMPLITUDE = 10_000.0, 10.0, 1_000.0
+# The 2-D paraboloid: bowl radius a, depth h0, the issue's r0, the box's side [m].
+PARABOLOID_A, PARABOLOID_H0, PARABOLOID_R0, PARABOLOID_BOX = 1.0, 0.1, 0.8, 4.0
+#: L1 relative depth error of a standard MUSCL-HR-HLL-minmod SSP-RK2 scheme on
+#: the 2-D paraboloid, ``(N, periods)`` (issue 13): the bars of this case.
+STANDARD_PARABOLOID = {(50, 1.0): 0.052, (50, 3.0): 0.130, (100, 1.0): 0.020, (100, 3.0): 0.042,
+                       (200, 1.0): 0.0064, (200, 3.0): 0.0105}
+#: The issue's bar for the paraboloid's order, N = 100 -> 200 at 3 T.
+PARABOLOID_ORDER_BAR = 1.5
+#: The times [periods] at which the paraboloid is evaluated (one run to the last).
+PARABOLOID_PERIODS = (1.0, 3.0)
 STEADY_DEPTH = 10.0
 BED_HEIGHT = 1.0
 TRIANGLE_HALF_WIDTH = 2_500.0
@@ -331,6 +355,19 @@ def ritter_case(nx=500, times=(180.0, 360.0, 540.0), h_left=10.0):
     return out
 
 
+def ritter_order(nxs=(100, 200, 500), t=180.0, h_left=10.0):
+    """Test 2: convergence order of the depth error at the dam at ``t``; the
+    paper's 1.7 % and 0.14 % at Nx = 100 and 500 (180 s) are an order of
+    1.55, its bar here (less ``ORDER_SLACK``)."""
+    errors = []
+    for n in nxs:
+        errors += [r.value for r in ritter_case(int(n), h_left=h_left) if r.time == float(t)]
+    paper = math.log(PAPER_RITTER[(180.0, 100)] / PAPER_RITTER[(180.0, 500)]) / math.log(5.0)
+    return _result(f"Test 2 Ritter HL = {h_left:g} m", f"convergence order at x = 12.5 km, Nx = "
+                   f"{_grids(nxs)}", max(nxs), t, _order(nxs, errors), paper, "order",
+                   bar=paper - ORDER_SLACK, note=_errors_note(errors))
+
+
 # -------------------------------------------------------------------- Test 3
 def thacker_period():
     """Period [s] of the Test 3 oscillation."""
@@ -397,6 +434,89 @@ def thacker_order(nxs=(100, 200, 400)):
     return _result("Test 3 Thacker bowl", f"convergence order, inner 90 % of the lens, Nx = "
                    f"{_grids(nxs)}", max(nxs), thacker_period(), _order(nxs, errors), 2.0,
                    "order", bar=2.0 - ORDER_SLACK, note=_errors_note(errors))
+
+
+# ----------------------------------------------------------- 2-D paraboloid
+def _paraboloid_period():
+    return analytic.thacker_period(PARABOLOID_A, PARABOLOID_H0, g=G, mode="radial")
+
+
+def _paraboloid_exact(x, y, t):
+    """Depth of the 2-D case at ``t``. ``analytic.thacker_radial_2d`` takes the
+    shoreline radius at t = 0, ``A = (a^4 - rs^4) / (a^4 + rs^4)``: the issue's
+    ``A = (a^2 - r0^2) / (a^2 + r0^2)`` is ``rs = sqrt(a r0)``."""
+    rs = math.sqrt(PARABOLOID_A * PARABOLOID_R0)
+    return analytic.thacker_radial_2d(x, y, t, PARABOLOID_A, PARABOLOID_H0, rs, g=G)[0]
+
+
+@cache
+def _paraboloid_run(n):
+    """Cell centres ``(x, y)``, bed and the depth at each of ``PARABOLOID_PERIODS``."""
+    dx = PARABOLOID_BOX / n
+    c = (np.arange(n) + 0.5) * dx - 0.5 * PARABOLOID_BOX
+    x, y = np.meshgrid(c, c)
+    bed = analytic.thacker_bed(x, PARABOLOID_A, PARABOLOID_H0, y=y)
+    rs = math.sqrt(PARABOLOID_A * PARABOLOID_R0)
+    h, u, v, _ = analytic.thacker_radial_2d(x, y, 0.0, PARABOLOID_A, PARABOLOID_H0, rs, g=G)
+    s = CsphTvd(bed, dx, depth=h, hu=h * u, hv=h * v, boundaries="wall")
+    depths = {}
+    for p in PARABOLOID_PERIODS:
+        s.run_until(p * _paraboloid_period())
+        depths[p] = _frozen(s.depth)[0]
+    return _frozen(x, y, bed) + (depths,)
+
+
+def _paraboloid_depth(n, period):
+    """``(x, y, depth)`` of the N x N run at ``period`` (one of ``PARABOLOID_PERIODS``)."""
+    period = float(period)
+    if period not in PARABOLOID_PERIODS:
+        raise ValueError(f"period: the paraboloid is evaluated at {PARABOLOID_PERIODS} periods, "
+                         f"got {period!r}")
+    x, y, _, depths = _paraboloid_run(int(n))
+    return x, y, depths[period]
+
+
+def _paraboloid_l1(n, period):
+    x, y, h = _paraboloid_depth(n, period)
+    return _l1(h, _paraboloid_exact(x, y, float(period) * _paraboloid_period()))
+
+
+def paraboloid_section(n=100, periods=PARABOLOID_PERIODS):
+    """The depth along the row next to the bowl's centre, ``y = -dx/2``:
+    ``(x, ((numerical, exact) per period))``, for plotting."""
+    out = []
+    for p in periods:
+        x, y, h = _paraboloid_depth(n, p)
+        row = int(n) // 2 - 1
+        out.append((h[row], _paraboloid_exact(x[row], y[row], float(p) * _paraboloid_period())))
+    return x[row], tuple(out)
+
+
+def paraboloid_case(n=100, periods=PARABOLOID_PERIODS):
+    """The 2-D paraboloid: the L1 relative depth error at ``periods`` (each
+    run from t = 0 to its period), against the standard scheme's at this N
+    where the issue measured it. Profiles: the section of
+    :func:`paraboloid_section`."""
+    periods = tuple(float(p) for p in periods)
+    x, sections = paraboloid_section(n, periods)
+    out = []
+    for p, (h, exact) in zip(periods, sections):
+        t = p * _paraboloid_period()
+        bar = STANDARD_PARABOLOID.get((int(n), p))
+        out.append(_result("2-D paraboloid (Thacker 1981)", f"L1 relative depth error, t = {p:g} T",
+                           n, t, _paraboloid_l1(n, p), None, "relative", bar=bar,
+                           note="bar: a standard MUSCL-HR-HLL-minmod SSP-RK2 scheme" if bar else "",
+                           x=x, numerical=h, exact=exact, profile="depth [m], y = -dx/2"))
+    return out
+
+
+def paraboloid_order(nxs=(100, 200), period=3.0):
+    """The 2-D paraboloid: convergence order of the L1 depth error at ``period``."""
+    errors = [_paraboloid_l1(n, period) for n in nxs]
+    return _result("2-D paraboloid (Thacker 1981)", f"L1 convergence order, t = {period:g} T, N = "
+                   f"{_grids(nxs)}", max(nxs), float(period) * _paraboloid_period(),
+                   _order(nxs, errors), None, "order", bar=PARABOLOID_ORDER_BAR,
+                   note=_errors_note(errors))
 
 
 # -------------------------------------------------------------------- Test 4
@@ -661,8 +781,11 @@ def run_all(quick=True):
         results.append(dam_break_order(hl, hr))
     for nx in (100, 500):
         results += ritter_case(nx)
+    results.append(ritter_order())
     results += thacker_case(100)
     results.append(thacker_order())
+    results += paraboloid_case(100)
+    results.append(paraboloid_order())
     for bed in ("step", "triangle"):
         for froude in (2.0, 0.1):
             results += steady_case(bed, froude, 100)

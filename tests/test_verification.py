@@ -84,13 +84,27 @@ def test_ritter_error_falls_with_time_and_resolution():
     assert all(f < c for f, c in zip(fine, coarse))
 
 
+@xfail("measured 2.58 % at Nx=500, t=180 s; standard scheme 1.1 %")
+def test_ritter_depth_at_dam_within_the_standard_scheme():
+    # Issue 13: a standard MUSCL-Hancock-HLL-minmod scheme's 1.1 % at Nx = 500, t = 180 s.
+    r = [r for r in v.ritter_case(500) if r.time == 180.0][0]
+    assert r.value <= 1.1e-2
+
+
+@xfail("measured order 0.91 over Nx=100/200/500 at t=180 s (errors 11.1, 6.05, 2.58 %); paper 1.55")
+def test_ritter_convergence_order_at_dam():
+    # The paper's 1.7 % and 0.14 % at Nx = 100 and 500 are an order of 1.55.
+    r = v.ritter_order()
+    assert r.paper == pytest.approx(1.55, abs=0.01) and r.value >= r.paper - v.ORDER_SLACK
+
+
 # ------------------------------------------------------------------- Test 3
 @pytest.mark.parametrize("period, cells", [
-    pytest.param(0.5, "all wet cells", marks=xfail("measured 0.676 % at Nx=100, t=T/2; paper 0.4 %")),
-    pytest.param(1.0, "all wet cells", marks=xfail("measured 0.711 % at Nx=100, t=T; paper 0.4 %")),
+    pytest.param(0.5, "all wet cells", marks=xfail("measured 0.562 % at Nx=100, t=T/2; paper 0.4 %")),
+    pytest.param(1.0, "all wet cells", marks=xfail("measured 0.840 % at Nx=100, t=T; paper 0.4 %")),
     (0.5, "inner 90 % of the lens"),
     pytest.param(1.0, "inner 90 % of the lens",
-                 marks=xfail("measured 0.422 % at Nx=100, t=T; paper 0.4 %")),
+                 marks=xfail("measured 0.403 % at Nx=100, t=T; paper 0.4 %")),
 ])
 def test_thacker_surface_error(period, cells):
     t = period * v.thacker_period()
@@ -99,9 +113,54 @@ def test_thacker_surface_error(period, cells):
 
 
 @pytest.mark.slow
-@xfail("measured order 0.86 over Nx=100/200/400 at t=T (errors 0.419, 0.224, 0.127 %); paper 2")
+@xfail("measured order 0.79 over Nx=100/200/400 at t=T (errors 0.402, 0.285, 0.135 %); paper 2")
 def test_thacker_second_order():
     assert v.thacker_order().value >= 1.9
+
+
+@pytest.mark.slow
+@xfail("measured order 0.79 over Nx=100/200/400 at t=T; issue 13's bar 1.5")
+def test_thacker_order_meets_the_issue_bar():
+    # Issue 13: at least 1.5 over Nx = 100/200/400 (inner region).
+    assert v.thacker_order().value >= 1.5
+
+
+# ----------------------------------------------------------- 2-D paraboloid
+def test_paraboloid_exact_state_is_the_issues_oscillation():
+    # A = (a^2 - r0^2) / (a^2 + r0^2), r0 = 0.8 m: the centre's stage ranges
+    # over 0.0450 m per period, T = 2 pi a / sqrt(8 g h0) = 2.243 s.
+    period = v._paraboloid_period()
+    assert period == pytest.approx(2.0 * np.pi / np.sqrt(8.0 * 9.81 * 0.1), rel=1e-14)
+    a, h0 = v.PARABOLOID_A, v.PARABOLOID_H0
+    stage = [v._paraboloid_exact(0.0, 0.0, t)[()] - h0 for t in (0.0, 0.5 * period)]
+    assert stage[0] - stage[1] == pytest.approx(0.0450, abs=5e-5)
+    big_a = (a**2 - v.PARABOLOID_R0**2) / (a**2 + v.PARABOLOID_R0**2)
+    assert stage[0] == pytest.approx(h0 * (np.sqrt(1.0 - big_a**2) / (1.0 - big_a) - 1.0), rel=1e-12)
+
+
+@pytest.mark.parametrize("period, standard", [(1.0, 0.020), (3.0, 0.042)])
+def test_paraboloid_l1_error_within_the_standard_scheme(period, standard):
+    r = pick(v.paraboloid_case(100), f"L1 relative depth error, t = {period:g} T")
+    assert r.bar == standard and r.value <= standard and r.passed
+
+
+@xfail("measured 2.48 % at N=100, t=3T; issue 13's aim 1.4 %")
+def test_paraboloid_l1_error_meets_the_aim():
+    # Issue 13's aim: an unstructured second-order flood code's 0.014 at N = 100, 3T.
+    assert pick(v.paraboloid_case(100), "L1 relative depth error, t = 3 T").value <= 0.014
+
+
+@pytest.mark.slow
+def test_paraboloid_second_order():
+    r = v.paraboloid_order()
+    assert r.bar == 1.5 and r.value >= 1.5
+    for p, standard in ((1.0, 0.0064), (3.0, 0.0105)):
+        assert pick(v.paraboloid_case(200), f"L1 relative depth error, t = {p:g} T").value <= standard
+
+
+def test_paraboloid_rejects_unevaluated_periods():
+    with pytest.raises(ValueError, match="period"):
+        v.paraboloid_case(100, periods=(2.0,))
 
 
 # ------------------------------------------------------------------- Test 4
@@ -223,7 +282,8 @@ def test_run_all_quick_covers_every_case():
             "Test 2 Ritter HL = 10 m", "Test 3 Thacker bowl", "Test 4 step, Fr = 2",
             "Test 4 step, Fr = 0.1", "Test 4 triangle, Fr = 2", "Test 4 triangle, Fr = 0.1",
             "Test 4 transcritical, one critical point", "Test 4 transcritical, hydraulic jump",
-            "Test 5 circular dam on irregular relief", "Smooth periodic wave"} == cases
+            "Test 5 circular dam on irregular relief", "Smooth periodic wave",
+            "2-D paraboloid (Thacker 1981)"} == cases
     for r in results:
         assert np.isfinite(r.value), r
         if r.bar is None:
