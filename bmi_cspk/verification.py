@@ -99,6 +99,7 @@ __all__ = [
     "dam_break_profile",
     "format_table",
     "paraboloid_case",
+    "paraboloid_figures",
     "paraboloid_order",
     "paraboloid_section",
     "ritter_case",
@@ -517,6 +518,50 @@ def paraboloid_order(nxs=(100, 200), period=3.0):
                    f"{_grids(nxs)}", max(nxs), float(period) * _paraboloid_period(),
                    _order(nxs, errors), None, "order", bar=PARABOLOID_ORDER_BAR,
                    note=_errors_note(errors))
+
+
+def paraboloid_figures(directory, ns=(50, 100, 200)):
+    """Two PNGs in ``directory``: the depth section of :func:`paraboloid_section`
+    at the largest N against the exact one at each evaluated period
+    (``paraboloid_section.png``), and the L1 error against N on log axes with
+    a second-order slope for reference (``paraboloid_error.png``). Returns
+    their paths."""
+    from pathlib import Path
+
+    from matplotlib.figure import Figure
+
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    n_top = max(ns)
+    x, sections = paraboloid_section(n_top)
+    figure = Figure(figsize=(7.0, 4.0), layout="constrained")
+    ax = figure.subplots()
+    for p, (h, exact) in zip(PARABOLOID_PERIODS, sections):
+        line, = ax.plot(x, h, lw=1.2, label=f"N = {n_top}, t = {p:g} T")
+        ax.plot(x, exact, "--", color=line.get_color(), lw=0.8, label=f"exact, t = {p:g} T")
+    ax.set_xlabel("x [m] (section y = -dx/2)")
+    ax.set_ylabel("depth [m]")
+    ax.set_title("2-D paraboloid: depth through the bowl's centre")
+    ax.legend(fontsize="small")
+    section_path = directory / "paraboloid_section.png"
+    figure.savefig(section_path, dpi=90)
+
+    figure = Figure(figsize=(5.0, 4.0), layout="constrained")
+    ax = figure.subplots()
+    ns = np.asarray(sorted(int(n) for n in ns), dtype=float)
+    for p in PARABOLOID_PERIODS:
+        errors = [_paraboloid_l1(int(n), p) for n in ns]
+        ax.loglog(ns, errors, "o-", label=f"cSPH-TVD, t = {p:g} T")
+        standard = [STANDARD_PARABOLOID.get((int(n), p)) for n in ns]
+        if all(e is not None for e in standard):
+            ax.loglog(ns, standard, "s:", label=f"standard MUSCL-HLL, t = {p:g} T")
+    ax.loglog(ns, errors[0] * (ns[0] / ns) ** 2, "k--", lw=0.8, label="second order")
+    ax.set_xlabel("N (cells per side)")
+    ax.set_ylabel("L1 relative depth error")
+    ax.legend(fontsize="small")
+    error_path = directory / "paraboloid_error.png"
+    figure.savefig(error_path, dpi=90)
+    return [section_path, error_path]
 
 
 # -------------------------------------------------------------------- Test 4

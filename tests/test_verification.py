@@ -158,6 +158,12 @@ def test_paraboloid_second_order():
         assert pick(v.paraboloid_case(200), f"L1 relative depth error, t = {p:g} T").value <= standard
 
 
+def test_paraboloid_figures_are_drawn(tmp_path):
+    paths = v.paraboloid_figures(tmp_path, ns=(50, 100))
+    assert [p.name for p in paths] == ["paraboloid_section.png", "paraboloid_error.png"]
+    assert all(p.stat().st_size > 5000 for p in paths)
+
+
 def test_paraboloid_rejects_unevaluated_periods():
     with pytest.raises(ValueError, match="period"):
         v.paraboloid_case(100, periods=(2.0,))
