@@ -38,9 +38,9 @@ that face instead of being cut at every cell edge (2-D paraboloid, N = 100,
 3T: L1 0.045 -> 0.025 on top of the shoreline bed of ``fluxes``; README
 "Accuracy: where it goes"). A lake at rest never meets the rule: a wet k at
 ``eta_i >= b_i >= e_k`` is real. The SPH force keeps the piecewise-constant
-rule (``e_k = b_i``): with the linear one, films on steep rough relief drew
-the whole bed slope and ran faster than free fall over their drop (144 m/s
-on the hugo site DEM, ``tests/test_drying.py``).
+rule (``e_k = b_i``): with the linear one there as well, films on steep
+rough relief drew the whole bed slope and ran faster than free fall over
+their drop (144 m/s on the hugo site DEM, ``tests/test_drying.py``).
 
 Diagonal neighbours (open point: the paper's rule looks at one neighbour at
 a time). A diagonal neighbour k of i shares no face with i: water gets from i
