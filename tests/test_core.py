@@ -548,3 +548,16 @@ def test_inverse_depth_is_one_over_h_when_wet_and_bounded_when_thin():
         assert inverse_depth(h, h_dry) == pytest.approx(kp, rel=1e-15)
         assert velocity(h, 1.0, h_dry) == pytest.approx(kp, rel=1e-15)
         assert inverse_depth(h, h_dry) < 1.0 / h
+
+
+def test_manning_friction_of_a_subnormal_film_is_finite():
+    # h^(4/3) underflows to 0 below h ~ 1e-231: a still film gave 0/0 = NaN
+    # (an internal failure at the tip of a front), a moving one inf.
+    from bmi_cspk.core.forces import FRICTION_MANNING, friction_coefficient
+    assert friction_coefficient(FRICTION_MANNING, 0.03, 5e-324, 0.0, 9.81) == 0.0
+    k = friction_coefficient(FRICTION_MANNING, 0.03, 5e-324, 1.0, 9.81)
+    assert math.isfinite(k) and k > 1e300
+    # above the underflow, the same number bit for bit as num / den
+    h = 1e-3
+    from bmi_cspk.core.forces import cbrt_positive
+    assert friction_coefficient(FRICTION_MANNING, 0.03, h, 1.0, 9.81) == 9.81 * 1.0 * 0.03**2 / (h * cbrt_positive(h))

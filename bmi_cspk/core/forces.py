@@ -31,6 +31,7 @@ stop a flow within a step but never reverse it.
 """
 
 import math
+import sys
 
 from numba import njit
 
@@ -45,6 +46,10 @@ FRICTION_NONE, FRICTION_MANNING, FRICTION_CHEZY = 0, 1, 2
 # into the sub-step kernels, so that their cell loops vectorise; a masked-out
 # division by zero gives inf or NaN there instead of raising.
 FAST = {"cache": True, "error_model": "numpy", "forceinline": True}
+
+
+# Smallest normal double: a friction denominator is kept at least this large.
+MIN_NORMAL = sys.float_info.min
 
 
 @njit(**FAST)
@@ -164,7 +169,8 @@ def friction_coefficient(kind, coef, h, speed, g):
     manning = kind == FRICTION_MANNING
     num = g * speed * (coef * coef if manning else 1.0)
     den = h * cbrt_positive(h) if manning else coef * coef * h
-    return num / den if kind != FRICTION_NONE else 0.0
+    # h^(4/3) underflows below h ~ 1e-231: a still film would give 0/0
+    return num / max(den, MIN_NORMAL) if kind != FRICTION_NONE else 0.0
 
 
 @njit(**FAST)
