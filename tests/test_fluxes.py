@@ -143,18 +143,6 @@ def test_limiter_and_solver_codes_are_compile_time_constants_in_compiled_code():
 
 
 # ------------------------------------------------- wet/dry faces (issue 13)
-def test_edge_level_is_the_papers_rule_at_a_step_and_the_bed_on_a_slope():
-    from bmi_cspk.core.sph import WATERFALL, bed_slope, classify_neighbour, edge_level
-    # a vertical step down to k, flat on i's side: minmod plane flat, e = b_i
-    rise = bed_slope(1.0, 0.0, 1.0, 0, 0)
-    assert rise == 0.0 and edge_level(1.0, 0.0, rise) == 1.0
-    # a smooth slope: e = b_k, and a 1 mm film's downhill neighbour is real
-    rise = bed_slope(1.0, 0.9, 1.1, 0, 0)
-    assert edge_level(1.0, 0.9, rise) == 0.9
-    assert classify_neighbour(1.001, edge_level(1.0, 0.9, rise), 0.901, 0.9, 0) != WATERFALL
-    # a closed neighbour's bed means nothing: no plane
-    assert bed_slope(1.0, 0.9, 1.1, 1, 0) == 0.0
-
 
 def test_lake_at_rest_in_a_paraboloid_stays_exactly_at_rest():
     # Shoreline cells with a one-sided bed slope and a piecewise-linear

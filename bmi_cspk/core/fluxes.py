@@ -25,7 +25,7 @@ from numba import njit, prange
 from .boundaries import G
 from .limiters import limited_slope, minmod
 from .riemann import riemann_flux
-from .sph import REAL, WATERFALL, bed_slope, classify_neighbour, edge_level
+from .sph import REAL, WATERFALL, classify_neighbour
 
 # The helpers of the face loop, inlined into it by LLVM whatever their size
 # (``forceinline``); a loop body with a call left in it does not vectorise.
@@ -36,8 +36,7 @@ from .sph import REAL, WATERFALL, bed_slope, classify_neighbour, edge_level
 INLINED = dict(error_model="numpy", forceinline=True)
 # Largest half bed step of a shoreline cell's one-sided bed slope, in units of
 # its depth (``_slopes``). Uncapped, films on steep relief blew up; 10 keeps
-# most of the gain (2-D paraboloid, N = 100, 3T: L1 0.025, 0.021 uncapped; a
-# cap of 1 lost a third of it; README "Accuracy: where it goes").
+# most of the gain (README "Accuracy: where it goes").
 SHORE_BED_CAP = 10.0
 
 
@@ -52,16 +51,15 @@ def _inverse_distance(d_c, d_k, h):
 
 
 @njit(**INLINED)
-def _neighbour(eta_c, un_c, ut_c, b_c, closed_k, eta_k, un_k, ut_k, b_k, inv_k, inv_h, edge):
+def _neighbour(eta_c, un_c, ut_c, b_c, closed_k, eta_k, un_k, ut_k, b_k, inv_k, inv_h):
     """A neighbour as the reconstruction sees it: itself, or the virtual
     particle of the paper's rule (walls and waterfalls reflect the cell's own
     velocity and sit at the fixed spacing ``h = 1 / inv_h``, not at the
-    distance ``1 / inv_k`` of the moving particles; a waterfall's surface is
-    the edge level ``edge``, ``sph.edge_level``). Returns ``(eta, u_n, u_t,
+    distance ``1 / inv_k`` of the moving particles). Returns ``(eta, u_n, u_t,
     1 / distance, is_real)``."""
-    kind = classify_neighbour(eta_c, edge, eta_k, b_k, closed_k)
+    kind = classify_neighbour(eta_c, b_c, eta_k, b_k, closed_k)
     real = kind == REAL
-    eta = eta_k if real else (edge if kind == WATERFALL else eta_c)
+    eta = eta_k if real else (b_c if kind == WATERFALL else eta_c)
     return eta, (un_k if real else un_c), (ut_k if real else ut_c), (inv_k if real else inv_h), real
 
 
@@ -72,11 +70,6 @@ def _slopes(eta_c, un_c, ut_c, b_c, closed_p, eta_p, un_p, ut_p, b_p, inv_p,
     ahead, q behind, ``inv_p, inv_q`` their ``_inverse_distance``) and half
     its bed's minmod step: ``(s_eta, s_un, s_ut, half_db)``. They are the same
     for both faces of the cell.
-
-    The neighbours are classified by the paper's rule for a piecewise-linear
-    bed (``sph.edge_level``, with the bed's minmod plane ``rise`` of the
-    cell): at a vertical step the paper's rule, on a smooth slope a thin
-    film's downhill neighbour is real.
 
     The bed does not move with the particles: its minmod slope is taken over
     the fixed centres between real neighbours. On a smooth slope both sides of
@@ -95,11 +88,10 @@ def _slopes(eta_c, un_c, ut_c, b_c, closed_p, eta_p, un_p, ut_p, b_p, inv_p,
     step or between two virtual neighbours the bed stays the cell's, as the
     Lagrangian stage's virtual particles see it.
     """
-    rise = bed_slope(b_c, b_p, b_q, closed_p, closed_q)
     e_p, u_p, t_p, inv_p, real_p = _neighbour(eta_c, un_c, ut_c, b_c, closed_p, eta_p, un_p,
-                                              ut_p, b_p, inv_p, inv_h, edge_level(b_c, b_p, rise))
+                                              ut_p, b_p, inv_p, inv_h)
     e_q, u_q, t_q, inv_q, real_q = _neighbour(eta_c, un_c, ut_c, b_c, closed_q, eta_q, un_q,
-                                              ut_q, b_q, inv_q, inv_h, edge_level(b_c, b_q, -rise))
+                                              ut_q, b_q, inv_q, inv_h)
     s_eta = limited_slope((e_p - eta_c) * inv_p, (eta_c - e_q) * inv_q, limiter)
     s_un = limited_slope((u_p - un_c) * inv_p, (un_c - u_q) * inv_q, limiter)
     s_ut = limited_slope((t_p - ut_c) * inv_p, (ut_c - t_q) * inv_q, limiter)

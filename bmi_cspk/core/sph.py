@@ -27,21 +27,6 @@ k the contribution to ``d eta / d r`` is
   waterfall): ``(b_i - eta_i) grad W0 = -H_i grad W0``, the pull of the edge,
   bounded by the depth of the falling cell itself so thin cells cannot blow up.
 
-Piecewise-linear ``b`` (the rule the paper says exists without writing it),
-used by the Eulerian reconstruction (``fluxes``): a neighbour is a waterfall
-when its surface lies below the edge level ``e_k``, i's bed continued towards
-k along its minmod plane and kept between ``b_k`` and ``b_i``
-(``edge_level``). At a vertical step, flat on i's side, ``e_k = b_i``, the
-paper's rule; on a smooth slope ``e_k = b_k <= eta_k``, so a thin film's
-downhill neighbour is real and its surface and bed are reconstructed across
-that face instead of being cut at every cell edge (2-D paraboloid, N = 100,
-3T: L1 0.045 -> 0.025 on top of the shoreline bed of ``fluxes``; README
-"Accuracy: where it goes"). A lake at rest never meets the rule: a wet k at
-``eta_i >= b_i >= e_k`` is real. The SPH force keeps the piecewise-constant
-rule (``e_k = b_i``): with the linear one there as well, films on steep
-rough relief drew the whole bed slope and ran faster than free fall over
-their drop (144 m/s on the hugo site DEM, ``tests/test_drying.py``).
-
 Diagonal neighbours (open point: the paper's rule looks at one neighbour at
 a time). A diagonal neighbour k of i shares no face with i: water gets from i
 to k only through one of the two cells a, b that share a face with both, so
@@ -71,8 +56,6 @@ import math
 
 import numpy as np
 from numba import njit
-
-from .limiters import minmod
 
 # Virtual-particle classes of a neighbour (paper, fig. 3).
 REAL, WALL, WATERFALL = 0, 1, 2
@@ -115,31 +98,10 @@ def sill(b_k, closed_k):
 
 
 @njit(**FAST)
-def classify_neighbour(eta_i, edge_k, eta_k, b_k, closed_k):
-    """The paper's virtual-particle rule: k is a wall if closed or its bed
-    lies above my surface, a waterfall if its surface lies below the edge
-    level ``edge_k`` (``b_i`` for piecewise-constant ``b``; ``edge_level``)."""
+def classify_neighbour(eta_i, b_i, eta_k, b_k, closed_k):
+    """The paper's virtual-particle rule for piecewise-constant ``b, eta``."""
     wall = (closed_k != 0) | (eta_i < b_k)  # no ``or``: its copies count as aliases
-    return WALL if wall else (WATERFALL if eta_k < edge_k else REAL)
-
-
-@njit(**FAST)
-def bed_slope(b_i, b_ahead, b_behind, closed_ahead, closed_behind):
-    """The bed's change per cell along one axis, minmod (25) of the two
-    differences; zero next to a closed cell (whose bed means nothing)."""
-    s = minmod(b_ahead - b_i, b_i - b_behind)
-    return 0.0 if (closed_ahead != 0) | (closed_behind != 0) else s
-
-
-@njit(**FAST)
-def edge_level(b_i, b_k, rise_k):
-    """The level below which a neighbour k is a waterfall to i, for a
-    piecewise-linear bed: i's bed continued towards k along its minmod plane
-    (``rise_k`` = the plane's change from i to k), kept between ``b_k`` and
-    ``b_i``. At a vertical step (flat on i's side) it is ``b_i``, the paper's
-    rule; on a smooth slope it is ``b_k``, so water on the slope sees its
-    real neighbour (module docstring)."""
-    return min(b_i, max(b_k, b_i + rise_k))
+    return WALL if wall else (WATERFALL if eta_k < b_i else REAL)
 
 
 @njit(**FAST)
