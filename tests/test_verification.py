@@ -103,8 +103,7 @@ def test_ritter_convergence_order_at_dam():
     pytest.param(0.5, "all wet cells", marks=xfail("measured 0.562 % at Nx=100, t=T/2; paper 0.4 %")),
     pytest.param(1.0, "all wet cells", marks=xfail("measured 0.830 % at Nx=100, t=T; paper 0.4 %")),
     (0.5, "inner 90 % of the lens"),
-    pytest.param(1.0, "inner 90 % of the lens",
-                 marks=xfail("measured 0.393 % at Nx=100, t=T; paper 0.4 %")),
+    (1.0, "inner 90 % of the lens"),  # 0.393 % since the shoreline bed (0.422 % before)
 ])
 def test_thacker_surface_error(period, cells):
     t = period * v.thacker_period()
