@@ -114,15 +114,37 @@ def _random_lake(seed):
                    boundaries=sides)
 
 
-@pytest.mark.parametrize("seed", [*range(60), 129, 130, 185])
+@pytest.mark.parametrize("seed", [*range(60), 129, 130, 185, 243])
 def test_random_lakes_at_rest_stay_at_rest_against_open_sides(seed):
     # steps, banks above the surface, closed cells, shores, open and wall sides;
     # seeds 8, 17, 25, 62, 129, 130 and 185 drained through an edge cell beside
     # a bank, a closed cell, a corner or behind a sill, in modes growing 10 % a
-    # step
+    # step; seed 243 lost 2.2 % in 1500 steps through a corner between two open
+    # sides with a bank beside it (the corner ghost's bed fell below the lake)
     s = _random_lake(seed)
     stage0, v0 = s.stage.copy(), s.volume()
     for _ in range(1500):
+        s.step()
+    _assert_at_rest(s, stage0, v0)
+
+
+@pytest.mark.parametrize("side", SIDES)
+def test_lake_at_rest_beside_a_dry_cell_across_a_periodic_wrap_along_an_open_side(side):
+    # found by tests/test_invariants.py: |hu| = 1.9e-3 after one step and the
+    # stage 0.04 m off after 40; the halo corner beyond the periodic side
+    # extrapolated the bed beyond the dry edge cell instead of wrapping its
+    # bank, a hole below the water of the wet edge cell diagonal to it
+    bed = np.array([[0.0, 0.15], [-0.1, 0.05]])
+    opposite = {"west": "east", "east": "west", "south": "north", "north": "south"}
+    if side in ("south", "north"):
+        bed = bed.T
+    if side in ("east", "north"):
+        bed = bed[::-1, ::-1]
+    along = ("south", "north") if side in ("west", "east") else ("west", "east")
+    sides = {side: "open", opposite[side]: "wall", along[0]: "periodic", along[1]: "periodic"}
+    s = CsphTvd(bed, 0.5, depth=np.maximum(0.0 - bed, 0.0), boundaries=sides)
+    stage0, v0 = s.stage.copy(), s.volume()
+    for _ in range(40):
         s.step()
     _assert_at_rest(s, stage0, v0)
 

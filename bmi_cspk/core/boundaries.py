@@ -94,13 +94,13 @@ def _fill_x(a, kind_w, kind_e, parity, j0, j1):
                 a[j, i0 - 1 - k] = parity * a[j, i0 + k]
             elif kind_w == PERIODIC:
                 a[j, i0 - 1 - k] = a[j, i1 - k]
-            else:
+            elif kind_w != _KEEP:
                 a[j, i0 - 1 - k] = a[j, i0]
             if kind_e == WALL:
                 a[j, i1 + 1 + k] = parity * a[j, i1 - k]
             elif kind_e == PERIODIC:
                 a[j, i1 + 1 + k] = a[j, i0 + k]
-            else:
+            elif kind_e != _KEEP:
                 a[j, i1 + 1 + k] = a[j, i1]
 
 
@@ -140,16 +140,41 @@ def fill_ghosts(a, kinds, parity_x, parity_y):
 
 
 @njit(cache=True)
-def _bed_step(b, closed, h, kind, j_edge, i_edge, j_inner, i_inner, physical):
+def _bed_step(b, closed, kind, j_edge, i_edge, j_inner, i_inner, dry):
     """The bed's fall from the inner cell to the edge cell, which the ghosts
     continue; none where either is closed (a closed cell's bed, a building or
     NODATA, says nothing about the terrain beyond the edge), nor beyond a dry
-    edge cell of an open side (``physical``: a cell of the tile, whose depth
-    is current): a bank there stays a bank, and its ghosts cannot become a
-    hole below the water beside it."""
+    edge cell of an open side (``dry``, ``_edge_dry``): a bank there stays a
+    bank, and its ghosts cannot become a hole below the water beside it."""
     shut = closed[j_edge, i_edge] != 0 or closed[j_inner, i_inner] != 0
-    bank = kind == OPEN and physical and h[j_edge, i_edge] <= 0.0
+    bank = kind == OPEN and dry
     return 0.0 if (shut or bank) else b[j_edge, i_edge] - b[j_inner, i_inner]
+
+
+@njit(cache=True)
+def _edge_dry(b, h, kinds, j, i):
+    """Whether the cell ``(j, i)`` of a physical row, the edge cell of an open
+    y side, holds no water: a physical cell by its depth; an x ghost beyond an
+    open side (a corner column) holds at most the surface of the edge cell it
+    continues (``apply_imposed_ghosts``), so it is dry where its bed stands at
+    or above that surface. (A corner under two open sides is otherwise
+    extrapolated down along a dry x ghost column: the hole beyond a bank
+    drained a lake at rest through the corner cell's diagonal.) Other x
+    ghosts count as wet: their depth is not set yet."""
+    nxp = h.shape[1]
+    i0, i1 = G, nxp - G - 1
+    if i0 <= i <= i1:
+        return h[j, i] <= 0.0
+    e = i0 if i < i0 else i1
+    if kinds[WEST if i < i0 else EAST] != OPEN:
+        return False
+    return h[j, e] <= 0.0 or h[j, e] + b[j, e] <= b[j, i]
+
+
+@njit(cache=True)
+def _mirrored(kind):
+    """``kind`` where its halo mirrors or wraps the cells inside, else ``_KEEP``."""
+    return kind if (kind == WALL or kind == PERIODIC) else _KEEP
 
 
 @njit(cache=True)
@@ -159,33 +184,45 @@ def fill_bed_ghosts(b, closed, h, kinds):
     sloping inflow/outflow cells several per cent off a steady state), but
     copy the edge's bed next to a closed cell and beyond a dry edge cell of an
     open side (``_bed_step``). ``closed`` is the padded mask with its halo
-    filled, ``h`` the depth tile with its physical cells loaded."""
+    filled, ``h`` the depth tile with its physical cells loaded.
+
+    A corner of the halo beyond a wall or periodic side is the mirror or wrap
+    of the other side's ghosts, as the depth's corners are: extrapolated
+    along the mirrored or wrapped cells instead (whose depth ``h`` does not
+    hold yet), a corner beyond a dry edge cell stood as a hole below the
+    water of the cell diagonal to it, and its pull drained a lake at rest
+    across a periodic side (``tests/test_open_boundaries.py``)."""
     fill_ghosts(b, kinds, 1.0, 1.0)
     nyp, nxp = b.shape
     i0, i1 = G, nxp - G - 1
     j0, j1 = G, nyp - G - 1
     if i1 > i0:
-        for j in range(nyp):
-            physical = j0 <= j <= j1
+        for j in range(j0, j1 + 1):
             if kinds[WEST] != WALL and kinds[WEST] != PERIODIC:
-                s = _bed_step(b, closed, h, kinds[WEST], j, i0, j, i0 + 1, physical)
+                s = _bed_step(b, closed, kinds[WEST], j, i0, j, i0 + 1, h[j, i0] <= 0.0)
                 for k in range(G):
                     b[j, i0 - 1 - k] = b[j, i0] + (k + 1) * s
             if kinds[EAST] != WALL and kinds[EAST] != PERIODIC:
-                s = _bed_step(b, closed, h, kinds[EAST], j, i1, j, i1 - 1, physical)
+                s = _bed_step(b, closed, kinds[EAST], j, i1, j, i1 - 1, h[j, i1] <= 0.0)
                 for k in range(G):
                     b[j, i1 + 1 + k] = b[j, i1] + (k + 1) * s
+    # (a single row has no slope across it: every y side copies it, x ghosts included)
+    single = j1 == j0
+    _fill_y(b, kinds[SOUTH] if single else _mirrored(kinds[SOUTH]),
+            kinds[NORTH] if single else _mirrored(kinds[NORTH]), 1.0)
     if j1 > j0:
         for i in range(nxp):
-            physical = i0 <= i <= i1
             if kinds[SOUTH] != WALL and kinds[SOUTH] != PERIODIC:
-                s = _bed_step(b, closed, h, kinds[SOUTH], j0, i, j0 + 1, i, physical)
+                s = _bed_step(b, closed, kinds[SOUTH], j0, i, j0 + 1, i, _edge_dry(b, h, kinds, j0, i))
                 for k in range(G):
                     b[j0 - 1 - k, i] = b[j0, i] + (k + 1) * s
             if kinds[NORTH] != WALL and kinds[NORTH] != PERIODIC:
-                s = _bed_step(b, closed, h, kinds[NORTH], j1, i, j1 - 1, i, physical)
+                s = _bed_step(b, closed, kinds[NORTH], j1, i, j1 - 1, i, _edge_dry(b, h, kinds, j1, i))
                 for k in range(G):
                     b[j1 + 1 + k, i] = b[j1, i] + (k + 1) * s
+    for r0, kind in ((0, kinds[SOUTH]), (nyp - G, kinds[NORTH])):
+        if kind != WALL and kind != PERIODIC:
+            _fill_x(b, _mirrored(kinds[WEST]), _mirrored(kinds[EAST]), 1.0, r0, r0 + G)
 
 
 @njit(cache=True)
