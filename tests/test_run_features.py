@@ -9,6 +9,7 @@ import netCDF4
 import numpy as np
 import pytest
 import rasterio
+from test_parallel import MPIEXEC, needs_mpi
 
 from bmi_cspk.cli import main
 from bmi_cspk.core.solver import CsphTvd
@@ -455,19 +456,6 @@ def test_bmi_refuses_hydrograph_boundaries(tmp_path):
 
 
 # -------------------------------------------------------------- mpiexec
-def _mpiexec():
-    import importlib.util
-    import shutil
-    import sys
-    from pathlib import Path
-
-    if importlib.util.find_spec("mpi4py") is None:
-        return None
-    beside = Path(sys.executable).with_name("mpiexec")
-    return str(beside) if beside.exists() else shutil.which("mpiexec")
-
-
-MPIEXEC = _mpiexec()
 
 
 def _soak_case(folder):
@@ -497,7 +485,7 @@ def _soak_case(folder):
     """)
 
 
-@pytest.mark.skipif(MPIEXEC is None, reason="needs mpi4py and mpiexec (the 'mpi' extra)")
+@needs_mpi
 @pytest.mark.mpi
 def test_mpiexec_cspk_run_with_infiltration_rain_and_sources_writes_the_serial_files(tmp_path):
     import os
@@ -528,7 +516,7 @@ def test_mpiexec_cspk_run_with_infiltration_rain_and_sources_writes_the_serial_f
     assert budget_b[:, -1].max() < 1e-12
 
 
-@pytest.mark.skipif(MPIEXEC is None, reason="needs mpi4py and mpiexec (the 'mpi' extra)")
+@needs_mpi
 @pytest.mark.mpi
 def test_mpiexec_cspk_run_refuses_gauges_naming_them(tmp_path):
     import os

@@ -56,16 +56,13 @@ from __future__ import annotations
 
 import logging
 import math
-import warnings
 from collections.abc import Mapping, Sequence
 from datetime import datetime
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import rasterio
 from affine import Affine
-from rasterio.errors import NotGeoreferencedWarning, RasterioIOError
 from rasterio.warp import Resampling
 from rasterio.warp import reproject as _warp
 from rasterio.warp import transform as _warp_points
@@ -75,7 +72,7 @@ from bmi_cspk.core.specs import spec_kind
 from bmi_cspk.forcing import QUANTITIES, parse_units
 
 from .netcdf import _parse_reference_time
-from .raster import ASSUMED_GEOGRAPHIC_CRS, DEM, _as_crs, _looks_like_degrees
+from .raster import ASSUMED_GEOGRAPHIC_CRS, DEM, _as_crs, _looks_like_degrees, open_raster, read_band
 
 __all__ = ["RAIN_SERIES_KEYS", "RAIN_SERIES_KINDS", "RESAMPLINGS", "RainSeries", "parse_rain_series"]
 
@@ -507,16 +504,8 @@ def _to_rates(data: np.ndarray, units: str | None, edges: np.ndarray, name: str)
 
 
 def _read_geotiff(path: Path):
-    if not path.is_file():
-        raise FileNotFoundError(f"rain GeoTIFF not found: {path}")
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", NotGeoreferencedWarning)
-            ds = rasterio.open(path)
-    except RasterioIOError as err:
-        raise ValueError(f"cannot read {path} as a raster: {err}") from err
-    with ds:
-        values = ds.read(1, masked=True).astype(np.float64).filled(np.nan)
+    with open_raster(path, "rain GeoTIFF") as ds:
+        values = read_band(ds, path).astype(np.float64).filled(np.nan)
         units = ds.units[0] or None
         return values, ((ds.height, ds.width), ds.transform, ds.crs, units)
 

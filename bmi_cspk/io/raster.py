@@ -199,6 +199,32 @@ def _degrees_message(path: Path, lon: float, lat: float, why: str) -> str:
             f"coordinates really are metres, give the file a .prj with its projected CRS.")
 
 
+def open_raster(path, what: str):
+    """``rasterio.open(path)`` with the errors a user can act on: a missing
+    file (``FileNotFoundError`` naming ``what``), a file GDAL cannot open
+    (``ValueError`` naming it)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{what} not found: {path}")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NotGeoreferencedWarning)
+            return rasterio.open(path)
+    except RasterioIOError as err:
+        raise ValueError(f"cannot read {path} as a raster (GeoTIFF or ESRI ASCII): {err}") from err
+
+
+def read_band(ds, path, band=1):
+    """Band ``band`` of the open raster ``ds`` (read from ``path``), masked;
+    a truncated or corrupt file is a ``ValueError`` naming it (GDAL's own
+    "Read failed" names no file; its reason is the cause)."""
+    try:
+        return ds.read(band, masked=True)
+    except RasterioIOError as err:
+        raise ValueError(f"cannot read the data of {path}: the file is truncated or corrupt "
+                         f"({err.__cause__ or err})") from err
+
+
 def read_dem(path, *, reproject=None, band=1) -> DEM:
     """Read a GeoTIFF or ESRI ASCII grid (``.asc``, ``.prj`` optional) as a :class:`DEM`.
 
@@ -224,17 +250,9 @@ def read_dem(path, *, reproject=None, band=1) -> DEM:
         projected units, or every cell NODATA.
     """
     path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"DEM file not found: {path}")
     if reproject not in (None, "utm"):
         raise ValueError(f"reproject must be None or 'utm', got {reproject!r}")
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", NotGeoreferencedWarning)
-            ds = rasterio.open(path)
-    except RasterioIOError as err:
-        raise ValueError(f"cannot read {path} as a raster (GeoTIFF or ESRI ASCII): {err}") from err
-    with ds:
+    with open_raster(path, "DEM file") as ds:
         if not 1 <= band <= ds.count:
             raise ValueError(f"band {band} does not exist in {path} (it has {ds.count} band(s))")
         transform, crs, width, height = ds.transform, ds.crs, ds.width, ds.height
@@ -243,11 +261,7 @@ def read_dem(path, *, reproject=None, band=1) -> DEM:
                              f"warp it to a north-up grid first (gdalwarp)")
         if transform == Affine.identity() and crs is None:
             raise ValueError(f"{path} has no georeferencing (no geotransform and no CRS)")
-        try:
-            data = ds.read(band, masked=True)
-        except RasterioIOError as err:  # GDAL's own reason is the cause: "Read failed" names no file
-            raise ValueError(f"cannot read the data of {path}: the file is truncated or corrupt "
-                             f"({err.__cause__ or err})") from err
+        data = read_band(ds, path, band)
         nodata = ds.nodata
 
     values = data.astype(np.float64).filled(np.nan)
