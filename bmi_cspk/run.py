@@ -1240,7 +1240,7 @@ def _run_distributed(config, domain, *, progress, on_output, stop, resume):
     """``run_config`` under ``mpiexec -n K``: one tile per rank; only the root
     rank writes files and gets a summary (``None`` elsewhere)."""
     from bmi_cspk.parallel.launch import abort_on_error, build_distributed_solver
-    from bmi_cspk.parallel.solver import CollectiveValueError, DistributedCsphTvd
+    from bmi_cspk.parallel.solver import DistributedCsphTvd, on_root
 
     with abort_on_error():
         extra = None
@@ -1248,15 +1248,8 @@ def _run_distributed(config, domain, *, progress, on_output, stop, resume):
             solver = build_distributed_solver(config, domain)
         else:
             solver = DistributedCsphTvd.load(resume)
-            failure = None
-            if solver.comm.rank == solver.root:
-                try:
-                    extra = _run_extras(resume, solver.global_shape, domain)
-                except ValueError as error:
-                    failure = str(error)
-            failure = solver.comm.bcast(failure, root=solver.root)
-            if failure is not None:
-                raise CollectiveValueError(failure)
+            extra = on_root(solver.comm, solver.root,
+                            lambda: _run_extras(resume, solver.global_shape, domain))
         return _run(config, domain, solver, extra, resumed=resume is not None, progress=progress,
                     on_output=on_output, stop=stop)
 

@@ -44,18 +44,10 @@ def build_distributed_solver(config, domain=None, *, comm=None, layout=None, roo
     from bmi_cspk.config import build_solver
 
     from ._mpi import MPI
-    from .solver import CollectiveValueError, DistributedCsphTvd
+    from .solver import DistributedCsphTvd, on_root
 
     comm = MPI.COMM_WORLD if comm is None else comm
-    serial = failure = None
-    if comm.rank == root:
-        try:
-            serial = build_solver(config, domain)
-        except (ValueError, FileNotFoundError) as error:
-            failure = str(error)
-    failure = comm.bcast(failure, root=root)
-    if failure is not None:
-        raise CollectiveValueError(failure)
+    serial = on_root(comm, root, lambda: build_solver(config, domain))
     return DistributedCsphTvd.from_solver(serial, comm=comm, layout=layout, root=root)
 
 

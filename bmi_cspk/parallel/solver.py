@@ -56,6 +56,23 @@ class CollectiveValueError(ValueError):
     """A ``ValueError`` raised alike on every rank of a decomposed run."""
 
 
+def on_root(comm, root, work):
+    """``work()`` on the root rank only (its result there, ``None`` elsewhere);
+    a ``ValueError`` or ``FileNotFoundError`` it raises (bad input, a missing
+    file) is raised on every rank as a :class:`CollectiveValueError`, so that
+    no rank waits for the root in a collective it never reaches. Collective."""
+    result = failure = None
+    if comm.rank == root:
+        try:
+            result = work()
+        except (ValueError, FileNotFoundError) as error:
+            failure = str(error)
+    failure = comm.bcast(failure, root=root)
+    if failure is not None:
+        raise CollectiveValueError(failure)
+    return result
+
+
 def _cut(value, name, shape, tiles):
     """Per-tile pieces of a per-cell argument: a scalar goes to every tile
     (``closed`` is a mask and must be an array)."""
@@ -234,15 +251,7 @@ class DistributedCsphTvd(CsphTvd):
         The steps that follow are bit for bit those of the saved run.
         """
         comm = MPI.COMM_WORLD if comm is None else comm
-        serial = failure = None
-        if comm.rank == root:
-            try:
-                serial = CsphTvd.load(path)
-            except (ValueError, FileNotFoundError) as error:
-                failure = str(error)
-        failure = comm.bcast(failure, root=root)
-        if failure is not None:
-            raise CollectiveValueError(failure)
+        serial = on_root(comm, root, lambda: CsphTvd.load(path))
         return cls.from_solver(serial, comm=comm, layout=layout, root=root)
 
     # ------------------------------------------------------------- agreement
