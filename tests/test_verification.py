@@ -100,10 +100,12 @@ def test_ritter_convergence_order_at_dam():
 
 # ------------------------------------------------------------------- Test 3
 @pytest.mark.parametrize("period, cells", [
-    pytest.param(0.5, "all wet cells", marks=xfail("measured 0.562 % at Nx=100, t=T/2; paper 0.4 %")),
-    pytest.param(1.0, "all wet cells", marks=xfail("measured 0.830 % at Nx=100, t=T; paper 0.4 %")),
-    (0.5, "inner 90 % of the lens"),
-    (1.0, "inner 90 % of the lens"),  # 0.393 % since the shoreline bed (0.422 % before)
+    # 0.124 / 0.147 % since the bed gradient at the displaced particle and the
+    # bank mirror (0.562 / 0.830 % before)
+    (0.5, "all wet cells"),
+    (1.0, "all wet cells"),
+    (0.5, "inner 90 % of the lens"),  # 0.109 % (0.290 % before)
+    (1.0, "inner 90 % of the lens"),  # 0.086 % (0.393 % before)
 ])
 def test_thacker_surface_error(period, cells):
     t = period * v.thacker_period()
@@ -112,13 +114,13 @@ def test_thacker_surface_error(period, cells):
 
 
 @pytest.mark.slow
-@xfail("measured order 0.78 over Nx=100/200/400 at t=T (errors 0.392, 0.281, 0.133 %); paper 2")
+@xfail("measured order 0.84 over Nx=100/200/400 at t=T (errors 0.085, 0.072, 0.027 %); paper 2")
 def test_thacker_second_order():
     assert v.thacker_order().value >= 1.9
 
 
 @pytest.mark.slow
-@xfail("measured order 0.78 over Nx=100/200/400 at t=T; issue 13's bar 1.5")
+@xfail("measured order 0.84 over Nx=100/200/400 at t=T (errors 0.085, 0.072, 0.027 %); issue 13's bar 1.5")
 def test_thacker_order_meets_the_issue_bar():
     # Issue 13: at least 1.5 over Nx = 100/200/400 (inner region).
     assert v.thacker_order().value >= 1.5
@@ -138,31 +140,32 @@ def test_paraboloid_exact_state_is_the_issues_oscillation():
 
 
 @pytest.mark.parametrize("period, standard", [
-    (1.0, 0.020),
-    pytest.param(3.0, 0.042, marks=xfail("measured 4.45 % at N=100, t=3T; the standard scheme 4.2 %")),
+    (1.0, 0.020),  # 0.96 %
+    (3.0, 0.042),  # 2.46 % (4.45 % before the bank mirror, the bed at the displaced particle and
+                   # films on smooth slopes)
 ])
 def test_paraboloid_l1_error_within_the_standard_scheme(period, standard):
     r = pick(v.paraboloid_case(100), f"L1 relative depth error, t = {period:g} T")
     assert r.bar == standard and r.value <= standard and r.passed
 
 
-@xfail("measured 4.45 % at N=100, t=3T; issue 13's aim 1.4 %")
+@xfail("measured 2.46 % at N=100, t=3T; issue 13's aim 1.4 %")
 def test_paraboloid_l1_error_meets_the_aim():
     # Issue 13's aim: an unstructured second-order flood code's 0.014 at N = 100, 3T.
     assert pick(v.paraboloid_case(100), "L1 relative depth error, t = 3 T").value <= 0.014
 
 
 @pytest.mark.slow
-@xfail("measured order 1.47 at t=3T over N=100/200 (errors 4.45 %, 1.61 %); issue 13's bar 1.5")
 def test_paraboloid_second_order():
+    # 2.00 at t = 3T over N = 100/200 (errors 2.46 %, 0.62 %; 1.47 before)
     r = v.paraboloid_order()
     assert r.bar == 1.5 and r.value >= 1.5
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("period, standard", [
-    (1.0, 0.0064),
-    pytest.param(3.0, 0.0105, marks=xfail("measured 1.61 % at N=200, t=3T; the standard scheme 1.05 %")),
+    (1.0, 0.0064),  # 0.23 %
+    (3.0, 0.0105),  # 0.62 % (1.61 % before)
 ])
 def test_paraboloid_n200_within_the_standard_scheme(period, standard):
     assert pick(v.paraboloid_case(200), f"L1 relative depth error, t = {period:g} T").value <= standard

@@ -27,6 +27,29 @@ k the contribution to ``d eta / d r`` is
   waterfall): ``(b_i - eta_i) grad W0 = -H_i grad W0``, the pull of the edge,
   bounded by the depth of the falling cell itself so thin cells cannot blow up.
 
+Films on smooth slopes (open point: the paper's rule reads the bed as
+piecewise constant). A film thinner than its bed's drop per cell sees every
+downhill neighbour as a waterfall: its pull is capped at ``-H_i``, so rain on a
+slope felt a surface slope of ``H_i / h`` instead of the bed's, and its water
+left each cell as over a step. A waterfall whose surface still lies above my
+bed extrapolated along the bed's minmod slope is therefore real
+(``smooth_bed_rule``): on a smooth bed the film then feels its surface
+slope, at a step (minmod slope 0) the paper's rule holds. A dry neighbour
+uphill stays a wall, so the lake at rest is untouched.
+
+Banks (open point: the paper's wall reflects the surface, ``eta_hat_k =
+eta_i``). That is right for a closed cell, a vertical wall, where the surface
+meets the wall level. At a shoreline the wall is a dry bank, and the surface
+of the water beside it is not level: the mirror halved the surface gradient
+of every shoreline particle, which slowed the run-up and drained the energy
+of an oscillation period by period (2-D paraboloid at N = 100: the centre's
+stage range, 0.0450 m exactly, fell 0.0443 -> 0.0405 -> 0.0377 m over three
+periods; 0.0443 -> 0.0429 -> 0.0413 m with the rule). A bank k opposite a real particle k' is
+therefore its mirror image, ``eta_hat_k - eta_i = eta_i - eta_k'``: it
+contributes what k' does and the gradient is k''s one-sided difference. A
+closed cell keeps the paper's rule; a lake at rest is untouched, its real
+neighbours being level with it.
+
 Diagonal neighbours (open point: the paper's rule looks at one neighbour at
 a time). A diagonal neighbour k of i shares no face with i: water gets from i
 to k only through one of the two cells a, b that share a face with both, so
@@ -102,6 +125,16 @@ def classify_neighbour(eta_i, b_i, eta_k, b_k, closed_k):
     """The paper's virtual-particle rule for piecewise-constant ``b, eta``."""
     wall = (closed_k != 0) | (eta_i < b_k)  # no ``or``: its copies count as aliases
     return WALL if wall else (WATERFALL if eta_k < b_i else REAL)
+
+
+@njit(**FAST)
+def smooth_bed_rule(kind, eta_k, b_i, db_k):
+    """The ``kind`` of ``classify_neighbour`` with a film on a smooth slope
+    kept real (module docstring): a waterfall whose surface lies no lower
+    than my bed extrapolated to k along the bed's minmod slope, ``b_i +
+    db_k`` (``db_k`` the minmod bed step from i towards k: one axis's for a
+    face neighbour, the sum of both for a diagonal one)."""
+    return REAL if (kind == WATERFALL) & (eta_k >= b_i + db_k) else kind
 
 
 @njit(**FAST)

@@ -22,7 +22,8 @@ from numba import njit, prange
 from .boundaries import PERIODIC, G
 from .fluxes import face_fluxes  # noqa: F401  (stage 2, re-exported for the solver)
 from .forces import apply_forces, inverse_depth, velocity
-from .sph import REAL, WALL, WATERFALL, classify_neighbour, kernel_gradient_factor, sill, sill_rule
+from .limiters import minmod
+from .sph import REAL, WALL, WATERFALL, classify_neighbour, kernel_gradient_factor, sill, sill_rule, smooth_bed_rule
 
 # Largest particle displacement, as a fraction of the cell: the time step (26)
 # keeps |displacement| <= K h / 4, this only guards against a force spike.
@@ -162,18 +163,35 @@ def _finish_substep(t, tau, h_end, hu_ss, hv_ss, h, hu_n, hv_n, u_n, v_n, visc_x
 
 
 @njit(**HELPER)
-def _static_term(h_k, b_k, closed_k, sill_k, wx_k, wy_k, eta_i, b_i):
+def _static_term(h_k, b_k, closed_k, sill_k, db_k, wx_k, wy_k, eta_i, b_i):
     """One neighbour's (x, y) term of the predictor's gradient (13) with the
     particles at the centres (weights ``wx_k, wy_k``): the surface difference
     to a real neighbour, ``b_i - eta_i = -H_i`` to a waterfall, ``sill_k -
     eta_i`` to a diagonal one below its sill, nothing to a wall (``sill_k``:
-    ``-inf`` for a face neighbour; see ``sph``)."""
+    ``-inf`` for a face neighbour; ``db_k`` the bed's minmod step towards k;
+    see ``sph``). Returns ``(x, y, bank, real)``: the term and whether k is a
+    bank (a wall that is not a closed cell) or a real particle, for
+    ``_bank_mirror``."""
     eta_k = h_k + b_k
-    kind = classify_neighbour(eta_i, b_i, eta_k, b_k, closed_k)
+    kind = smooth_bed_rule(classify_neighbour(eta_i, b_i, eta_k, b_k, closed_k), eta_k, b_i, db_k)
     cut, over = sill_rule(eta_i, b_i, eta_k, kind, sill_k)
     d = (sill_k - eta_i) if over else ((b_i - eta_i) if kind == WATERFALL else (eta_k - eta_i))
     wall = (kind == WALL) | cut
-    return (0.0 if wall else d * wx_k), (0.0 if wall else d * wy_k)
+    bank = (kind == WALL) & (closed_k == 0) & ~cut
+    real = (kind == REAL) & ~over
+    return (0.0 if wall else d * wx_k), (0.0 if wall else d * wy_k), bank, real
+
+
+@njit(**HELPER)
+def _bank_mirror(x_a, y_a, bank_a, real_a, x_b, y_b, bank_b, real_b):
+    """The terms of two opposite neighbours a and b of the gradient (13), a
+    dry bank's replaced by its mirror image (``sph``): a bank opposite a real
+    particle contributes what that particle does, so that the gradient is the
+    real side's one-sided difference. Returns ``(x_a, y_a, x_b, y_b)``."""
+    from_b = bank_a & real_b
+    from_a = bank_b & real_a
+    return ((x_b if from_b else x_a), (y_b if from_b else y_a),
+            (x_a if from_a else x_b), (y_a if from_a else y_b))
 
 
 @njit(**KERNEL)
@@ -216,41 +234,38 @@ def lagrangian_predictor(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
             sill_n = sill(bp[jn, ii], closed[jn, ii])
             sill_w = sill(bp[jj, iw], closed[jj, iw])
             sill_e = sill(bp[jj, ie], closed[jj, ie])
+            # the bed's minmod steps along x and y (``sph.smooth_bed_rule``)
+            dbx = minmod(bp[jj, ie] - b_i, b_i - bp[jj, iw])
+            dby = minmod(bp[jn, ii] - b_i, b_i - bp[js, ii])
             # The 3x3 block written out, so that the cell loop is innermost
             # and vectorises (summed in the order of a loop over rows).
-            gx = gy = 0.0
-            tx, ty = _static_term(h0[js, iw], bp[js, iw], closed[js, iw], min(sill_w, sill_s),
-                                  wx[0, 0], wy[0, 0], eta_i, b_i)
-            gx += tx
-            gy += ty
-            tx, ty = _static_term(h0[js, ii], bp[js, ii], closed[js, ii], -math.inf,
-                                  wx[0, 1], wy[0, 1], eta_i, b_i)
-            gx += tx
-            gy += ty
-            tx, ty = _static_term(h0[js, ie], bp[js, ie], closed[js, ie], min(sill_e, sill_s),
-                                  wx[0, 2], wy[0, 2], eta_i, b_i)
-            gx += tx
-            gy += ty
-            tx, ty = _static_term(h0[jj, iw], bp[jj, iw], closed[jj, iw], -math.inf,
-                                  wx[1, 0], wy[1, 0], eta_i, b_i)
-            gx += tx
-            gy += ty
-            tx, ty = _static_term(h0[jj, ie], bp[jj, ie], closed[jj, ie], -math.inf,
-                                  wx[1, 2], wy[1, 2], eta_i, b_i)
-            gx += tx
-            gy += ty
-            tx, ty = _static_term(h0[jn, iw], bp[jn, iw], closed[jn, iw], min(sill_w, sill_n),
-                                  wx[2, 0], wy[2, 0], eta_i, b_i)
-            gx += tx
-            gy += ty
-            tx, ty = _static_term(h0[jn, ii], bp[jn, ii], closed[jn, ii], -math.inf,
-                                  wx[2, 1], wy[2, 1], eta_i, b_i)
-            gx += tx
-            gy += ty
-            tx, ty = _static_term(h0[jn, ie], bp[jn, ie], closed[jn, ie], min(sill_e, sill_n),
-                                  wx[2, 2], wy[2, 2], eta_i, b_i)
-            gx += tx
-            gy += ty
+            x0, y0, bank0, real0 = _static_term(h0[js, iw], bp[js, iw], closed[js, iw],
+                                                min(sill_w, sill_s), -dbx - dby, wx[0, 0], wy[0, 0],
+                                                eta_i, b_i)
+            x1, y1, bank1, real1 = _static_term(h0[js, ii], bp[js, ii], closed[js, ii], -math.inf,
+                                                -dby, wx[0, 1], wy[0, 1], eta_i, b_i)
+            x2, y2, bank2, real2 = _static_term(h0[js, ie], bp[js, ie], closed[js, ie],
+                                                min(sill_e, sill_s), dbx - dby, wx[0, 2], wy[0, 2],
+                                                eta_i, b_i)
+            x3, y3, bank3, real3 = _static_term(h0[jj, iw], bp[jj, iw], closed[jj, iw], -math.inf,
+                                                -dbx, wx[1, 0], wy[1, 0], eta_i, b_i)
+            x4, y4, bank4, real4 = _static_term(h0[jj, ie], bp[jj, ie], closed[jj, ie], -math.inf,
+                                                dbx, wx[1, 2], wy[1, 2], eta_i, b_i)
+            x5, y5, bank5, real5 = _static_term(h0[jn, iw], bp[jn, iw], closed[jn, iw],
+                                                min(sill_w, sill_n), dby - dbx, wx[2, 0], wy[2, 0],
+                                                eta_i, b_i)
+            x6, y6, bank6, real6 = _static_term(h0[jn, ii], bp[jn, ii], closed[jn, ii], -math.inf,
+                                                dby, wx[2, 1], wy[2, 1], eta_i, b_i)
+            x7, y7, bank7, real7 = _static_term(h0[jn, ie], bp[jn, ie], closed[jn, ie],
+                                                min(sill_e, sill_n), dbx + dby, wx[2, 2], wy[2, 2],
+                                                eta_i, b_i)
+            # a dry bank mirrors the real particle opposite it (``sph``)
+            x0, y0, x7, y7 = _bank_mirror(x0, y0, bank0, real0, x7, y7, bank7, real7)
+            x1, y1, x6, y6 = _bank_mirror(x1, y1, bank1, real1, x6, y6, bank6, real6)
+            x2, y2, x5, y5 = _bank_mirror(x2, y2, bank2, real2, x5, y5, bank5, real5)
+            x3, y3, x4, y4 = _bank_mirror(x3, y3, bank3, real3, x4, y4, bank4, real4)
+            gx = ((((((x0 + x1) + x2) + x3) + x4) + x5) + x6) + x7
+            gy = ((((((y0 + y1) + y2) + y3) + y4) + y5) + y6) + y7
             wet = h > 0.0
             hu_ss = hu0[jj, ii] - half * g * h * (gx if wet else 0.0)
             hv_ss = hv0[jj, ii] - half * g * h * (gy if wet else 0.0)
@@ -285,27 +300,70 @@ def _applied_source(j, tau, h0, closed, source):
 
 
 @njit(**HELPER)
-def _moving_term(h_k, b_k, closed_k, sill_k, f, rx, ry, wx_k, wy_k, eta_i, b_i, h_half, inv_mx,
-                 inv_my):
+def _moving_term(h_k, b_k, closed_k, sill_k, db_k, f, rx, ry, wx_k, wy_k, eta_i, b_i, h_half,
+                 inv_mx, inv_my):
     """One neighbour's term of the corrector's gradient (13) at the predicted
     positions ``r_i - r_k = (rx, ry)``, whose kernel gradient is ``f (rx, ry)``
     (``f`` of the pair, ``sph.kernel_gradient_factor``): a real neighbour gives
     its moving depth plus its fixed bed; a virtual one its surface at the fixed
     centre, ``(eta_hat_k - eta_i) grad W0``: the pull of the edge ``-H_i`` for
     a waterfall, ``sill_k - eta_i`` for a diagonal one below its sill, nothing
-    for a wall (``sill_k``: ``-inf`` for a face neighbour; see ``sph``).
-    Returns the (x, y) term."""
+    for a wall (``sill_k``: ``-inf`` for a face neighbour; ``db_k`` the bed's
+    minmod step towards k; see ``sph``). Returns ``(x, y, bank, real)`` as
+    ``_static_term``."""
     eta_k = h_k + b_k
-    kind = classify_neighbour(eta_i, b_i, eta_k, b_k, closed_k)
+    kind = smooth_bed_rule(classify_neighbour(eta_i, b_i, eta_k, b_k, closed_k), eta_k, b_i, db_k)
     cut, over = sill_rule(eta_i, b_i, eta_k, kind, sill_k)
     real_x = h_k * ((f * rx) * inv_mx) + (b_k - eta_i) * wx_k
     real_y = h_k * ((f * ry) * inv_my) + (b_k - eta_i) * wy_k
     fall = kind == WATERFALL
     spill = sill_k - eta_i
+    bank = (kind == WALL) & (closed_k == 0) & ~cut
+    real = (kind == REAL) & ~over
     return ((0.0 if cut else (spill * wx_k if over else (
                 real_x if kind == REAL else (-(h_half * wx_k) if fall else 0.0)))),
             (0.0 if cut else (spill * wy_k if over else (
-                real_y if kind == REAL else (-(h_half * wy_k) if fall else 0.0)))))
+                real_y if kind == REAL else (-(h_half * wy_k) if fall else 0.0)))), bank, real)
+
+
+@njit(**HELPER)
+def _bed_curvature(b_i, b_w, b_e, b_ww, b_ee):
+    """The bed's second difference along one axis, the minmod of the cell's
+    and its two neighbours' (``b_ww, b_ee`` two cells away): that of a smooth
+    bed, and 0 beside a step or a kink, where a piecewise-linear bed has no
+    curvature to follow."""
+    return minmod(b_i - 2.0 * b_w + b_ww, minmod(b_e - 2.0 * b_i + b_w, b_ee - 2.0 * b_e + b_i))
+
+
+@njit(**HELPER)
+def _bed_cross_curvature(b_i, b_w, b_e, b_s, b_n, b_sw, b_se, b_nw, b_ne):
+    """The bed's cross difference ``4 dx dy b_xy`` over the 3x3 block, the
+    minmod of its four quadrants' (as ``_bed_curvature``), times 4."""
+    q_ne = (b_ne - b_n) - (b_e - b_i)
+    q_nw = (b_n - b_nw) - (b_i - b_w)
+    q_se = (b_e - b_i) - (b_se - b_s)
+    q_sw = (b_i - b_w) - (b_s - b_sw)
+    return 4.0 * minmod(minmod(q_ne, q_nw), minmod(q_se, q_sw))
+
+
+@njit(**HELPER)
+def _bed_gradient_shift(bxx, byy, bxy, real_x, real_y, real_xy, d_x, d_y, ax, ay, axy):
+    """The bed's gradient at the displaced particle ``r0 + (d_x, d_y)`` less
+    its gradient at the centre, which the fixed-lattice bed term of (13)
+    gives: the bed's curvature times the displacement (``bxx, byy``: the
+    second differences of ``_bed_curvature``, ``bxy`` the cross difference of
+    ``_bed_cross_curvature``; ``ax, ay, axy``: ``1 / dx^2, 1 / dy^2, 1 / (4 dx
+    dy)``). Without it the bed pushed the particle of ``t + tau/2`` with the
+    slope of where it was at ``t``; that lag fed the oscillation in a bowl, a
+    first-order energy gain (Thacker's bowl at Nx = 100: surface error at one
+    period 0.39 % of h0 in the inner lens, with the bank mirror 0.09 %).
+    Along an axis only where both its neighbours are real (``real_x,
+    real_y``), the cross term where all eight are (``real_xy``). For ``|d| <=
+    h / 2`` the shifted slope lies between the bed's two face slopes. Returns
+    the (x, y) shift."""
+    sx = (bxx * ax * d_x if real_x else 0.0) + (bxy * axy * d_y if real_xy else 0.0)
+    sy = (byy * ay * d_y if real_y else 0.0) + (bxy * axy * d_x if real_xy else 0.0)
+    return sx, sy
 
 
 @njit(**KERNEL)
@@ -339,6 +397,7 @@ def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
     inv_my = 1.0 / my
     ax = 1.0 / (dx * dx)
     ay = 1.0 / (dy * dy)
+    axy = 0.25 / (dx * dy)
     max_dx = MAX_DISPLACEMENT * dx
     max_dy = MAX_DISPLACEMENT * dy
     for b in prange(0, nb):
@@ -378,58 +437,70 @@ def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
                 sill_n = sill(bp[jn, ii], closed[jn, ii])
                 sill_w = sill(bp[jj, iw], closed[jj, iw])
                 sill_e = sill(bp[jj, ie], closed[jj, ie])
+                # the bed's minmod steps along x and y (``sph.smooth_bed_rule``)
+                dbx = minmod(bp[jj, ie] - b_i, b_i - bp[jj, iw])
+                dby = minmod(bp[jn, ii] - b_i, b_i - bp[js, ii])
                 # The 3x3 block written out, so that the cell loop is innermost
                 # and vectorises (summed in the order of a loop over rows);
                 # r_i - r_k = (r0_i - r0_k) + (d_i - d_k).
-                gx = gy = 0.0
-                tx, ty = _moving_term(hp[js, iw], bp[js, iw], closed[js, iw], min(sill_w, sill_s),
-                                      pair_ne[b, down, iw],
-                                      dx + (dxi - dxp[js, iw]), dy + (dyi - dyp[js, iw]),
-                                      wx[0, 0], wy[0, 0], eta_i, b_i, h_half, inv_mx, inv_my)
-                gx += tx
-                gy += ty
-                tx, ty = _moving_term(hp[js, ii], bp[js, ii], closed[js, ii], -math.inf,
-                                      pair_n[b, down, ii],
-                                      (dxi - dxp[js, ii]), dy + (dyi - dyp[js, ii]),
-                                      wx[0, 1], wy[0, 1], eta_i, b_i, h_half, inv_mx, inv_my)
-                gx += tx
-                gy += ty
-                tx, ty = _moving_term(hp[js, ie], bp[js, ie], closed[js, ie], min(sill_e, sill_s),
-                                      pair_nw[b, down, ie],
-                                      -dx + (dxi - dxp[js, ie]), dy + (dyi - dyp[js, ie]),
-                                      wx[0, 2], wy[0, 2], eta_i, b_i, h_half, inv_mx, inv_my)
-                gx += tx
-                gy += ty
-                tx, ty = _moving_term(hp[jj, iw], bp[jj, iw], closed[jj, iw], -math.inf,
-                                      pair_e[b, iw],
-                                      dx + (dxi - dxp[jj, iw]), (dyi - dyp[jj, iw]),
-                                      wx[1, 0], wy[1, 0], eta_i, b_i, h_half, inv_mx, inv_my)
-                gx += tx
-                gy += ty
-                tx, ty = _moving_term(hp[jj, ie], bp[jj, ie], closed[jj, ie], -math.inf,
-                                      pair_e[b, ii],
-                                      -dx + (dxi - dxp[jj, ie]), (dyi - dyp[jj, ie]),
-                                      wx[1, 2], wy[1, 2], eta_i, b_i, h_half, inv_mx, inv_my)
-                gx += tx
-                gy += ty
-                tx, ty = _moving_term(hp[jn, iw], bp[jn, iw], closed[jn, iw], min(sill_w, sill_n),
-                                      pair_nw[b, up, ii],
-                                      dx + (dxi - dxp[jn, iw]), -dy + (dyi - dyp[jn, iw]),
-                                      wx[2, 0], wy[2, 0], eta_i, b_i, h_half, inv_mx, inv_my)
-                gx += tx
-                gy += ty
-                tx, ty = _moving_term(hp[jn, ii], bp[jn, ii], closed[jn, ii], -math.inf,
-                                      pair_n[b, up, ii],
-                                      (dxi - dxp[jn, ii]), -dy + (dyi - dyp[jn, ii]),
-                                      wx[2, 1], wy[2, 1], eta_i, b_i, h_half, inv_mx, inv_my)
-                gx += tx
-                gy += ty
-                tx, ty = _moving_term(hp[jn, ie], bp[jn, ie], closed[jn, ie], min(sill_e, sill_n),
-                                      pair_ne[b, up, ii],
-                                      -dx + (dxi - dxp[jn, ie]), -dy + (dyi - dyp[jn, ie]),
-                                      wx[2, 2], wy[2, 2], eta_i, b_i, h_half, inv_mx, inv_my)
-                gx += tx
-                gy += ty
+                x0, y0, bank0, real0 = _moving_term(hp[js, iw], bp[js, iw], closed[js, iw],
+                                                    min(sill_w, sill_s), -dbx - dby,
+                                                    pair_ne[b, down, iw], dx + (dxi - dxp[js, iw]),
+                                                    dy + (dyi - dyp[js, iw]), wx[0, 0], wy[0, 0],
+                                                    eta_i, b_i, h_half, inv_mx, inv_my)
+                x1, y1, bank1, real1 = _moving_term(hp[js, ii], bp[js, ii], closed[js, ii],
+                                                    -math.inf, -dby, pair_n[b, down, ii],
+                                                    (dxi - dxp[js, ii]), dy + (dyi - dyp[js, ii]),
+                                                    wx[0, 1], wy[0, 1], eta_i, b_i, h_half, inv_mx,
+                                                    inv_my)
+                x2, y2, bank2, real2 = _moving_term(hp[js, ie], bp[js, ie], closed[js, ie],
+                                                    min(sill_e, sill_s), dbx - dby,
+                                                    pair_nw[b, down, ie], -dx + (dxi - dxp[js, ie]),
+                                                    dy + (dyi - dyp[js, ie]), wx[0, 2], wy[0, 2],
+                                                    eta_i, b_i, h_half, inv_mx, inv_my)
+                x3, y3, bank3, real3 = _moving_term(hp[jj, iw], bp[jj, iw], closed[jj, iw],
+                                                    -math.inf, -dbx, pair_e[b, iw],
+                                                    dx + (dxi - dxp[jj, iw]), (dyi - dyp[jj, iw]),
+                                                    wx[1, 0], wy[1, 0], eta_i, b_i, h_half, inv_mx,
+                                                    inv_my)
+                x4, y4, bank4, real4 = _moving_term(hp[jj, ie], bp[jj, ie], closed[jj, ie],
+                                                    -math.inf, dbx, pair_e[b, ii],
+                                                    -dx + (dxi - dxp[jj, ie]), (dyi - dyp[jj, ie]),
+                                                    wx[1, 2], wy[1, 2], eta_i, b_i, h_half, inv_mx,
+                                                    inv_my)
+                x5, y5, bank5, real5 = _moving_term(hp[jn, iw], bp[jn, iw], closed[jn, iw],
+                                                    min(sill_w, sill_n), dby - dbx,
+                                                    pair_nw[b, up, ii], dx + (dxi - dxp[jn, iw]),
+                                                    -dy + (dyi - dyp[jn, iw]), wx[2, 0], wy[2, 0],
+                                                    eta_i, b_i, h_half, inv_mx, inv_my)
+                x6, y6, bank6, real6 = _moving_term(hp[jn, ii], bp[jn, ii], closed[jn, ii],
+                                                    -math.inf, dby, pair_n[b, up, ii],
+                                                    (dxi - dxp[jn, ii]), -dy + (dyi - dyp[jn, ii]),
+                                                    wx[2, 1], wy[2, 1], eta_i, b_i, h_half, inv_mx,
+                                                    inv_my)
+                x7, y7, bank7, real7 = _moving_term(hp[jn, ie], bp[jn, ie], closed[jn, ie],
+                                                    min(sill_e, sill_n), dbx + dby,
+                                                    pair_ne[b, up, ii], -dx + (dxi - dxp[jn, ie]),
+                                                    -dy + (dyi - dyp[jn, ie]), wx[2, 2], wy[2, 2],
+                                                    eta_i, b_i, h_half, inv_mx, inv_my)
+                # a dry bank mirrors the real particle opposite it (``sph``)
+                x0, y0, x7, y7 = _bank_mirror(x0, y0, bank0, real0, x7, y7, bank7, real7)
+                x1, y1, x6, y6 = _bank_mirror(x1, y1, bank1, real1, x6, y6, bank6, real6)
+                x2, y2, x5, y5 = _bank_mirror(x2, y2, bank2, real2, x5, y5, bank5, real5)
+                x3, y3, x4, y4 = _bank_mirror(x3, y3, bank3, real3, x4, y4, bank4, real4)
+                gx = ((((((x0 + x1) + x2) + x3) + x4) + x5) + x6) + x7
+                gy = ((((((y0 + y1) + y2) + y3) + y4) + y5) + y6) + y7
+                real_x = real3 & real4
+                real_y = real1 & real6
+                bxx = _bed_curvature(b_i, bp[jj, iw], bp[jj, ie], bp[jj, ii - 2], bp[jj, ii + 2])
+                byy = _bed_curvature(b_i, bp[js, ii], bp[jn, ii], bp[jj - 2, ii], bp[jj + 2, ii])
+                bxy = _bed_cross_curvature(b_i, bp[jj, iw], bp[jj, ie], bp[js, ii], bp[jn, ii],
+                                           bp[js, iw], bp[js, ie], bp[jn, iw], bp[jn, ie])
+                sx, sy = _bed_gradient_shift(bxx, byy, bxy, real_x, real_y,
+                                             real_x & real_y & real0 & real2 & real5 & real7,
+                                             dxi, dyi, ax, ay, axy)
+                gx += sx
+                gy += sy
                 wet = h_half > 0.0
                 hu_ss = hu0[jj, ii] - tau * g * h_half * (gx if wet else 0.0)
                 hv_ss = hv0[jj, ii] - tau * g * h_half * (gy if wet else 0.0)
