@@ -28,6 +28,10 @@ with depth ``h``, velocity ``u``, bed elevation ``b`` and free surface
   :func:`conjugate_depth` and the paper's beds :func:`step_bed`,
   :func:`triangle_bed`.
 * :func:`lake_at_rest` and :func:`uniform_manning_flow`.
+* The kinematic wave of steady rain on a plane with Manning friction
+  (Woolhiser & Liggett 1967; Singh 1996): :func:`kinematic_plane_depth`,
+  :func:`kinematic_plane_outflow`, :func:`kinematic_plane_equilibrium_time`,
+  :func:`kinematic_number`.
 
 References
 ----------
@@ -42,6 +46,18 @@ wave equations. Journal of Fluid Mechanics 107, 499-508.
 Toro, E. F. (2001). Shock-Capturing Methods for Free-Surface Shallow Flows.
 Wiley, Chichester (ch. 5: the exact Riemann solver, wet and dry beds).
 
+Woolhiser, D. A., Liggett, J. A. (1967). Unsteady, one-dimensional flow
+over a plane -- the rising hydrograph. Water Resources Research 3(3),
+753-771.
+
+Morris, E. M., Woolhiser, D. A. (1980). Unsteady one-dimensional flow over
+a plane: partial equilibrium and recession hydrographs. Water Resources
+Research 16(2), 355-360.
+
+Singh, V. P. (1996). Kinematic Wave Modeling in Water Resources: Surface
+Water Hydrology. Wiley, New York (ch. 5: the plane under steady rain,
+rising limb, equilibrium and recession).
+
 Khrapov, S. S., et al. (2011). A numerical scheme for modelling surface-water
 dynamics based on a combined SPH-TVD approach. Numerical Methods and
 Programming 12 (section 3, Tests 1-4; equations (28)-(29)).
@@ -55,6 +71,10 @@ __all__ = [
     "critical_depth",
     "dam_break",
     "dam_break_star_state",
+    "kinematic_number",
+    "kinematic_plane_depth",
+    "kinematic_plane_equilibrium_time",
+    "kinematic_plane_outflow",
     "lake_at_rest",
     "riemann_exact",
     "ritter_front_position",
@@ -907,3 +927,193 @@ def uniform_manning_flow(q, slope, n):
     n = _positive("n", n)
     h = (q * n / np.sqrt(slope)) ** 0.6
     return h, q / h
+
+
+# ---------------------------------------------------------------------------
+# Kinematic wave: steady rain on a plane (Woolhiser & Liggett 1967; Singh 1996, ch. 5)
+# ---------------------------------------------------------------------------
+
+#: Exponent ``m`` of the Manning rating ``q = alpha h^m`` of a wide plane.
+MANNING_EXPONENT = 5.0 / 3.0
+
+
+def _plane_parameters(length, slope, n, rain, t_rain):
+    """Checked ``(L, alpha, i, t_r)`` of the plane; ``alpha = sqrt(S0) / n``."""
+    length = _positive("length", length)
+    alpha = np.sqrt(_positive("slope", slope)) / _positive("n", n)
+    rain = _positive("rain", rain)
+    t_rain = float(t_rain)
+    if not t_rain > 0.0:  # inf is allowed (rain that never stops); NaN is not
+        raise ValueError(f"t_rain must be > 0 (inf: rain that never stops), got {t_rain!r}")
+    return length, alpha, rain, t_rain
+
+
+def kinematic_plane_equilibrium_time(length, slope, n, rain):
+    """Time [s] at which a plane under steady rain reaches equilibrium.
+
+    The characteristic that leaves the closed upstream end ``x = 0`` at
+    ``t = 0`` carries ``h = i t`` at the speed ``dq/dh = m alpha h^(m-1)``,
+    so it lies at ``x = alpha i^(m-1) t^m`` and reaches ``x = L`` at
+
+        t_e = (L / (alpha i^(m-1)))^(1/m) = h_e / i,   h_e = (i L / alpha)^(1/m),
+
+    with ``alpha = sqrt(S0) / n``, ``m = 5/3`` (Singh 1996, eq. 5.14; the
+    outlet's equilibrium depth ``h_e``). ``length`` [m], ``slope`` ``S0``
+    (> 0, downhill towards ``x = L``), ``n`` [s m^-1/3], ``rain`` [m/s].
+
+    Examples
+    --------
+    >>> print(f"{kinematic_plane_equilibrium_time(200.0, 0.01, 0.05, 50e-3 / 3600):.3f}")
+    1389.738
+    """
+    length, alpha, rain, _ = _plane_parameters(length, slope, n, rain, np.inf)
+    m = MANNING_EXPONENT
+    return float((length / (alpha * rain ** (m - 1.0))) ** (1.0 / m))
+
+
+def _recession_depth(x, tau, alpha, rain):
+    """Depth ``h`` at ``x`` a time ``tau >= 0`` after the rain stopped on a plane at equilibrium.
+
+    Depth is constant along a characteristic once the rain has stopped; the
+    one through ``(x, t_r + tau)`` left the equilibrium profile at
+    ``x0 = alpha h^m / i`` and has moved ``m alpha h^(m-1) tau``, so ``h``
+    solves ``F(h) = alpha h^m / i + m alpha h^(m-1) tau - x = 0`` (Singh
+    1996, eq. 5.27). ``F`` increases with ``h``, ``F(0) = -x <= 0`` and
+    ``F`` at the equilibrium depth is ``>= 0``: one root in between.
+    """
+    m = MANNING_EXPONENT
+    steady = (rain * x / alpha) ** (1.0 / m)
+
+    def fun(h):
+        hm1 = h ** (m - 1.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dfdh = alpha * m * hm1 / rain + m * (m - 1.0) * alpha * tau * hm1 / h
+        return alpha * h * hm1 / rain + m * alpha * hm1 * tau - x, dfdh
+
+    return np.where(tau > 0.0, _newton_bisect(fun, 0.0, steady, steady), steady)
+
+
+def kinematic_plane_depth(x, t, length, slope, n, rain, t_rain=np.inf):
+    """Exact kinematic-wave depth [m] on a plane under steady rain, starting dry.
+
+    The kinematic wave equation of overland flow with Manning friction,
+
+        h_t + q_x = i (t <= t_r), 0 (t > t_r),   q = alpha h^m,
+        alpha = sqrt(S0) / n,   m = 5/3,
+
+    on ``0 <= x <= L`` with no inflow at ``x = 0`` and ``h(x, 0) = 0``
+    (Woolhiser & Liggett 1967; Singh 1996, ch. 5). Along a characteristic
+    ``dx/dt = m alpha h^(m-1)`` the depth grows as ``dh/dt = i`` during the
+    rain and stays constant after it. During the rain every characteristic
+    that starts on the dry plane at ``t = 0`` carries ``h = i t``, and those
+    that start at ``x = 0`` later carry the steady profile
+    ``h_s(x) = (i x / alpha)^(1/m)``; the two meet on the characteristic
+    from ``(0, 0)``, ``x = alpha i^(m-1) t^m``, so
+
+        h(x, t) = min(i t, h_s(x))                       for t <= t_r.
+
+    After the rain stops at ``t_r`` the same holds with the plateau frozen at
+    ``i t_r`` and ``h_s`` replaced by the recession of the equilibrium
+    profile (:func:`_recession_depth`, Singh 1996 eq. 5.27):
+    ``h = min(i t_r, h_rec(x, t - t_r))``, which covers partial equilibrium
+    (``t_r`` before :func:`kinematic_plane_equilibrium_time`) too (Morris &
+    Woolhiser 1980). Characteristics never cross here: no kinematic shock.
+
+    How close the full shallow-water equations come. Scaling them with the
+    outlet's equilibrium depth ``H0``, velocity ``U0 = i L / H0`` and Froude
+    number ``F0 = U0 / sqrt(g H0)`` (:func:`kinematic_number`), the terms the
+    kinematic wave neglects are, relative to the slope, inertia of
+    ``O(1/k)`` and the depth gradient of ``O(1/(k F0^2))``, with Woolhiser &
+    Liggett's kinematic number ``k = S0 L / (H0 F0^2)``. Woolhiser & Liggett
+    found the kinematic rising hydrograph close to the full one for
+    ``k > 10``; Morris & Woolhiser (1980) asked also for ``k F0^2 >= 5``
+    where ``F0 < 1``. The kinematic solution is an exact arbiter of a
+    shallow-water scheme only to that order: at ``k F0^2 = S0 L / H0 = 104``
+    (``L = 200 m``, ``S0 = 0.01``, ``n = 0.05``, 50 mm/h) about 1 %, larger
+    near the upstream end, where ``h_s`` is steep, and near the front of the
+    rising limb, which the full equations smooth over a length of order
+    ``H0 / S0``.
+
+    Parameters
+    ----------
+    x : array_like
+        Distance from the closed upstream end [m], ``0 <= x <= length``.
+    t : array_like
+        Time since the rain started [s], ``>= 0``.
+    length : float
+        Length ``L`` of the plane [m].
+    slope : float
+        Bed slope ``S0`` (> 0: the bed falls towards ``x = L``).
+    n : float
+        Manning coefficient [s m^-1/3].
+    rain : float
+        Rain intensity ``i`` [m/s].
+    t_rain : float
+        Duration of the rain [s] (default: it never stops).
+
+    Returns
+    -------
+    ndarray
+        Depth [m], of the broadcast shape of ``x`` and ``t``.
+
+    Examples
+    --------
+    >>> rain = 50e-3 / 3600  # 50 mm/h
+    >>> print(kinematic_plane_depth([20.0, 200.0], 600.0, 200.0, 0.01, 0.05, rain))
+    [0.00484842 0.00833333]
+    """
+    length, alpha, rain, t_rain = _plane_parameters(length, slope, n, rain, t_rain)
+    x, t = np.broadcast_arrays(_finite("x", x), _finite("t", t))
+    if np.any((x < 0.0) | (x > length)):
+        raise ValueError(f"x must lie on the plane, 0 <= x <= length = {length:g} m")
+    if np.any(t < 0.0):
+        raise ValueError("t must be >= 0 (the rain starts on a dry plane at t = 0)")
+    plateau = rain * np.minimum(t, t_rain)
+    tau = np.maximum(t - t_rain, 0.0) if np.isfinite(t_rain) else np.zeros(t.shape)
+    return np.minimum(plateau, _recession_depth(x, tau, alpha, rain))
+
+
+def kinematic_plane_outflow(t, length, slope, n, rain, t_rain=np.inf):
+    """Exact kinematic-wave outflow ``q(L, t) = alpha h(L, t)^m`` [m^2/s] per unit width.
+
+    From :func:`kinematic_plane_depth` at ``x = L``: the rising limb
+    ``alpha (i t)^m`` up to the equilibrium time ``t_e``
+    (:func:`kinematic_plane_equilibrium_time`), then ``i L``; after the rain
+    stops at ``t_r >= t_e`` the recession ``q`` with
+    ``L - q / i = m alpha^(1/m) q^((m-1)/m) (t - t_r)`` (Singh 1996, eq.
+    5.28; for ``t_r < t_e`` a plateau ``alpha (i t_r)^m`` comes first).
+    Arguments as in :func:`kinematic_plane_depth`.
+
+    Examples
+    --------
+    >>> rain = 50e-3 / 3600
+    >>> q = kinematic_plane_outflow([600.0, 1400.0], 200.0, 0.01, 0.05, rain)
+    >>> print(q / (rain * 200.0))
+    [0.24662121 1.        ]
+    """
+    length, alpha, _, _ = _plane_parameters(length, slope, n, rain, t_rain)
+    h = kinematic_plane_depth(length, t, length, slope, n, rain, t_rain)
+    return alpha * h**MANNING_EXPONENT
+
+
+def kinematic_number(length, slope, n, rain, g=9.81):
+    """Woolhiser & Liggett's (1967) kinematic number ``k`` and the Froude number ``F0``.
+
+    Of the equilibrium flow at the outlet of the plane of
+    :func:`kinematic_plane_depth`: depth ``H0 = (i L n / sqrt(S0))^(3/5)``,
+    velocity ``U0 = i L / H0``, ``F0 = U0 / sqrt(g H0)`` and
+    ``k = S0 L / (H0 F0^2)``. The kinematic wave leaves out terms of
+    ``O(1/k)`` (inertia) and ``O(1/(k F0^2))`` (the depth gradient) against
+    the slope; returns ``(k, F0)``.
+
+    Examples
+    --------
+    >>> k, froude = kinematic_number(200.0, 0.01, 0.05, 50e-3 / 3600)
+    >>> print(f"{k:.0f} {froude:.3f} {k * froude**2:.0f}")
+    947 0.331 104
+    """
+    length, alpha, rain, _ = _plane_parameters(length, slope, n, rain, np.inf)
+    g = _positive("g", g)
+    h0 = (rain * length / alpha) ** (1.0 / MANNING_EXPONENT)
+    froude = rain * length / h0 / np.sqrt(g * h0)
+    return float(slope * length / (h0 * froude**2)), float(froude)

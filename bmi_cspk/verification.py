@@ -76,6 +76,16 @@ The paper used minmod and HLL, the solver's defaults, with the Courant number
 * **Smooth solution**: a periodic sine wave of 0.5 m on 10 m depth at
   t = 1000 s (before it steepens into bores) against a run with 8 times finer
   cells, for the convergence order on a smooth solution.
+* **Rain on a plane** (not in the paper): steady rain on a dry plane with
+  Manning friction against the exact kinematic wave
+  (:func:`bmi_cspk.analytic.kinematic_plane_depth`, Woolhiser & Liggett
+  1967): a ``ny = 1`` channel of ``KINEMATIC_LENGTH`` = 200 m, bed
+  ``S0 (L - x)``, a wall west (the closed upstream end), ``"open"`` east (a
+  zero-gradient free outfall: no backwater, as in the kinematic wave; it
+  disturbs the last cells by well under 1 %, so every cell is measured),
+  ``n = 0.05``, 50 mm/h, with the rain stopped at ``2 t_e`` and the run
+  ended at ``4 t_e`` (``t_e`` the equilibrium time). See
+  :func:`kinematic_plane_case`.
 """
 
 from __future__ import annotations
@@ -98,6 +108,7 @@ __all__ = [
     "dam_break_order",
     "dam_break_profile",
     "format_table",
+    "kinematic_plane_case",
     "paraboloid_case",
     "paraboloid_figures",
     "paraboloid_order",
@@ -807,6 +818,120 @@ def smooth_wave_order(nxs=(50, 100, 200), refine=8):
                    note=_errors_note(errors))
 
 
+# ----------------------------------------------------------- rain on a plane
+#: The plane of :func:`kinematic_plane_case`: length [m], Manning n [s m^-1/3], rain [m/s].
+KINEMATIC_LENGTH, KINEMATIC_N, KINEMATIC_RAIN = 200.0, 0.05, 50e-3 / 3600.0
+#: The rain stops at this many equilibrium times ``t_e``; the run ends at twice that.
+KINEMATIC_RAIN_STOP = 2.0
+#: Outflow samples per ``t_e``: volume-averaged over each interval, whose ends
+#: fall on ``t_e`` and on the end of the rain (the exact hydrograph's kinks).
+KINEMATIC_SAMPLES_PER_TE = 50
+#: Outflow fractions of ``i L`` whose arrival times are compared.
+KINEMATIC_FRACTIONS = (0.5, 0.9)
+#: Bars. The full shallow-water equations differ from the kinematic wave by
+#: ``O(1/(k F0^2))`` (:func:`bmi_cspk.analytic.kinematic_number`): ``S0 L / H0``
+#: is 104 for ``S0 = 0.01`` and 840 for 0.05; integrating their steady
+#: equations (rain bringing mass, no momentum) gives profiles within 0.3 %
+#: (L1) of the kinematic one at 0.01 and 0.06 % at 0.05. A first-order
+#: upwind discretisation of the steady ``h ~ x^(3/5)`` misses the cell
+#: averages by ``0.8 dx / L`` (0.8 % at Nx = 100). A consistent scheme is
+#: thus within about 1 % at Nx = 100; the bars allow three times that for
+#: the profile and five times for the hydrograph, whose kink at ``t_e`` the
+#: full equations round off.
+KINEMATIC_PROFILE_BAR = 0.03
+KINEMATIC_HYDROGRAPH_BAR = 0.05
+KINEMATIC_TIMING_BAR = 0.05
+
+
+@cache
+def _kinematic_plane_run(nx, slope, rain, length, n):
+    """One run of :func:`kinematic_plane_case`, with its exact counterparts."""
+    dx, x = _centres(nx, length)
+    t_e = analytic.kinematic_plane_equilibrium_time(length, slope, n, rain)
+    samples = int(2 * KINEMATIC_RAIN_STOP * KINEMATIC_SAMPLES_PER_TE)
+    t_r = KINEMATIC_RAIN_STOP * t_e
+    ends = t_e * np.arange(samples + 1) / KINEMATIC_SAMPLES_PER_TE
+    s = CsphTvd(slope * (length - x), dx, manning_n=n,
+                boundaries={"west": "wall", "east": "open", "south": "wall", "north": "wall"})
+    s.source[...] = rain
+    outflow = np.zeros(samples + 1)  # cumulative, per unit width [m^2]
+    for k in range(1, samples + 1):
+        s.run_until(ends[k])
+        outflow[k] = s.mass_balance["boundary_outflow"] / s.dy
+        if k == samples // 2:  # the end of the rain
+            depth = s.depth[0].copy()
+            s.source[...] = 0.0
+    # The exact interval means: Gauss-Legendre on each interval, where q is smooth.
+    nodes, weights = np.polynomial.legendre.leggauss(8)
+    mid, half = 0.5 * (ends[1:] + ends[:-1]), 0.5 * np.diff(ends)
+    q_exact = analytic.kinematic_plane_outflow(mid[:, None] + half[:, None] * nodes, length, slope, n,
+                                               rain, t_r) @ weights / 2.0
+    exact = analytic.kinematic_plane_depth(x, t_r, length, slope, n, rain, t_r)
+    return _frozen(x, depth, exact, mid, np.diff(outflow) / np.diff(ends), q_exact) + (t_e, t_r)
+
+
+def _arrival(t, q, level):
+    """First time the sampled ``q`` reaches ``level`` (linear between samples; NaN if never)."""
+    k = int(np.argmax(q >= level))
+    if not q[k] >= level:
+        return math.nan
+    if k == 0:
+        return float(t[0] * level / q[0])
+    return float(t[k - 1] + (level - q[k - 1]) * (t[k] - t[k - 1]) / (q[k] - q[k - 1]))
+
+
+def kinematic_plane_case(nx=100, slope=0.01, rain=KINEMATIC_RAIN, length=KINEMATIC_LENGTH, n=KINEMATIC_N):
+    """Rain on a plane against the exact kinematic wave (no figure in the paper).
+
+    Steady rain of ``rain`` [m/s] on a dry plane of ``length`` [m], bed
+    ``slope * (length - x)``, Manning ``n``, ``nx`` cells: a wall at the top
+    (west), a free outfall at the bottom (east, ``"open"``). The rain stops
+    at ``t_r = 2 t_e`` (``t_e`` from
+    :func:`bmi_cspk.analytic.kinematic_plane_equilibrium_time`); the run ends
+    at ``2 t_r``. The outflow per unit width is the volume that left east
+    over each of ``KINEMATIC_SAMPLES_PER_TE`` intervals per ``t_e``,
+    compared with the exact mean over the same interval
+    (:func:`bmi_cspk.analytic.kinematic_plane_outflow`). Returns
+
+    * the L1 relative error of the depth at ``t_r`` (the steady profile
+      ``(i x n / sqrt(S0))^(3/5)``) over all cells;
+    * ``max |q - q_exact| / (i L)`` over the rising limb (``t <= t_e``);
+    * the relative error of the times at which ``q`` first reaches 50 % and
+      90 % of ``i L``: exactly ``t_e f^(3/5)``, since ``q = alpha (i t)^(5/3)``
+      on the rising limb (the note says whether early or late);
+    * ``max |q - q_exact| / (i L)`` over the recession (``t > t_r``);
+
+    against the ``KINEMATIC_*_BAR`` bars (their reasons there). The first
+    record's note gives the depth ratio to the exact one, upstream and at
+    the outlet, and the steadiness of the outflow before ``t_r``.
+    """
+    nx, slope, rain, length, n = int(nx), float(slope), float(rain), float(length), float(n)
+    x, h, exact, t, q, q_exact, t_e, t_r = _kinematic_plane_run(nx, slope, rain, length, n)
+    peak = rain * length
+    name = f"Rain on a plane, S0 = {slope:g}, {rain * 3.6e6:g} mm/h"
+    ratio = h / exact
+    steady = float(q[t < t_r][-1] / peak - 1.0)
+    note = (f"h / h_exact {ratio[nx // 10]:.3f} at x = L/10, {ratio[-1]:.3f} at the outlet; "
+            f"q / (i L) - 1 before the rain stops {steady:.1e}")
+    plot = dict(x=x, numerical=h, exact=exact, profile="depth [m]")
+    rising, falling = t <= t_e, t > t_r
+    out = [_result(name, f"L1 relative depth error at t = {KINEMATIC_RAIN_STOP:g} t_e (steady)", nx, t_r,
+                   _l1(h, exact), None, "relative", bar=KINEMATIC_PROFILE_BAR, note=note, **plot),
+           _result(name, "max |q - q_exact| / (i L), rising limb", nx, t_e,
+                   np.abs(q - q_exact)[rising].max() / peak, None, "relative",
+                   bar=KINEMATIC_HYDROGRAPH_BAR)]
+    for fraction in KINEMATIC_FRACTIONS:
+        t_exact = t_e * fraction ** (1.0 / analytic.MANNING_EXPONENT)
+        lag = (_arrival(t, q, fraction * peak) - t_exact) / t_exact
+        out.append(_result(name, f"relative error of the time to {100 * fraction:g} % of i L", nx, t_exact,
+                           abs(lag), None, "relative", bar=KINEMATIC_TIMING_BAR,
+                           note=f"{'early' if lag < 0.0 else 'late'} by {abs(lag):.2%}"))
+    out.append(_result(name, "max |q - q_exact| / (i L), recession", nx, 2.0 * t_r,
+                       np.abs(q - q_exact)[falling].max() / peak, None, "relative",
+                       bar=KINEMATIC_HYDROGRAPH_BAR))
+    return out
+
+
 # ------------------------------------------------------------------ all cases
 def run_all(quick=True):
     """Every case, in the paper's order, as a list of :class:`Result`.
@@ -847,6 +972,8 @@ def run_all(quick=True):
             results += transcritical_case(jump, 500, FULL_T_MAX)
     results += circular_dam_case()
     results.append(smooth_wave_order())
+    for slope in (0.01, 0.05):
+        results += kinematic_plane_case(100, slope)
     return results
 
 

@@ -299,7 +299,8 @@ def test_run_all_quick_covers_every_case():
             "Test 4 step, Fr = 0.1", "Test 4 triangle, Fr = 2", "Test 4 triangle, Fr = 0.1",
             "Test 4 transcritical, one critical point", "Test 4 transcritical, hydraulic jump",
             "Test 5 circular dam on irregular relief", "Smooth periodic wave",
-            "2-D paraboloid (Thacker 1981)"} == cases
+            "2-D paraboloid (Thacker 1981)", "Rain on a plane, S0 = 0.01, 50 mm/h",
+            "Rain on a plane, S0 = 0.05, 50 mm/h"} == cases
     for r in results:
         assert np.isfinite(r.value), r
         if r.bar is None:
