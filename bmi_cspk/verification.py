@@ -81,8 +81,10 @@ The paper used minmod and HLL, the solver's defaults, with the Courant number
   (:func:`bmi_cspk.analytic.kinematic_plane_depth`, Woolhiser & Liggett
   1967): a ``ny = 1`` channel of ``KINEMATIC_LENGTH`` = 200 m, bed
   ``S0 (L - x)``, a wall west (the closed upstream end), ``"open"`` east (a
-  zero-gradient free outfall: no backwater, as in the kinematic wave; it
-  disturbs the last cells by well under 1 %, so every cell is measured),
+  zero-gradient free outfall: no backwater, as in the kinematic wave; the
+  ratio of the depth to the exact one shows no boundary layer there, it
+  changes by the same 0.03-0.05 % per cell over the last three cells as
+  upstream, so every cell is measured),
   ``n = 0.05``, 50 mm/h, with the rain stopped at ``2 t_e`` and the run
   ended at ``4 t_e`` (``t_e`` the equilibrium time). See
   :func:`kinematic_plane_case`.
