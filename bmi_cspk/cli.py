@@ -41,8 +41,6 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
-
 from bmi_cspk import __version__
 from bmi_cspk.run import RunSummary, StopOnSignal, run_config
 
@@ -82,7 +80,7 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_validate(args) -> int:
-    from bmi_cspk.verification import format_table, run_all
+    from bmi_cspk.verification import figures, format_table, run_all
 
     logger.info("running the verification cases of Khrapov et al. (2011)%s; this takes minutes",
                 " (quick)" if args.quick else "")
@@ -91,54 +89,13 @@ def _cmd_validate(args) -> int:
     directory = Path(args.output)
     directory.mkdir(parents=True, exist_ok=True)
     (directory / "validate.md").write_text(table + "\n", encoding="utf-8")
-    figures = write_validation_figures(results, directory)
+    paths = figures(results, directory)
     verdicts = [r.passed for r in results]
     print(table)
     print(f"\n{verdicts.count(True)} passed, {verdicts.count(False)} failed, "
-          f"{verdicts.count(None)} for information; table and {len(figures)} figures in "
+          f"{verdicts.count(None)} for information; table and {len(paths)} figures in "
           f"{directory}")
     return 1 if False in verdicts else 0
-
-
-def write_validation_figures(results, directory: Path) -> list[Path]:
-    """One PNG per verification case: its profiles (numerical at each Nx and
-    time, exact dashed) or, for a 2-D case, its final depth map. Returns the
-    paths (``validate_<case>.png``)."""
-    from matplotlib.figure import Figure
-
-    cases: dict[str, list] = {}
-    for result in results:
-        if result.numerical is not None:
-            cases.setdefault(result.case, []).append(result)
-    paths = []
-    for case, records in cases.items():
-        figure = Figure(figsize=(8.0, 4.5), layout="constrained")
-        ax = figure.subplots()
-        drawn, exact_drawn = set(), set()
-        for r in records:
-            if (r.nx, r.time) in drawn:
-                continue  # several measurements of one run share its profile
-            drawn.add((r.nx, r.time))
-            values = np.asarray(r.numerical)
-            if values.ndim == 2:
-                image = ax.imshow(values, origin="lower", cmap="YlGnBu")
-                figure.colorbar(image, ax=ax, label="depth [m]")
-                ax.set_title(f"{case}: depth at t = {r.time:g} s")
-                continue
-            x_km = np.asarray(r.x) / 1000.0
-            ax.plot(x_km, values, lw=1.2, label=f"Nx = {r.nx}, t = {r.time:g} s")
-            if r.exact is not None and r.time not in exact_drawn:
-                exact_drawn.add(r.time)
-                ax.plot(x_km, r.exact, "k--", lw=0.8, label=f"exact, t = {r.time:g} s")
-            ax.set_xlabel("x [km]")
-            ax.set_ylabel("depth or free surface [m]")
-            ax.set_title(case)
-            ax.legend(fontsize="small")
-        slug = "".join(c if c.isalnum() else "_" for c in case.lower()).strip("_")
-        path = directory / f"validate_{'_'.join(filter(None, slug.split('_')))}.png"
-        figure.savefig(path, dpi=90)
-        paths.append(path)
-    return paths
 
 
 def _cmd_bench(args) -> int:

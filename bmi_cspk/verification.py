@@ -112,10 +112,12 @@ __all__ = [
     "format_table",
     "kinematic_plane_case",
     "paraboloid_case",
+    "figures",
     "paraboloid_figures",
     "paraboloid_order",
     "paraboloid_section",
     "ritter_case",
+    "ritter_figure",
     "ritter_order",
     "run_all",
     "smooth_wave_order",
@@ -159,6 +161,9 @@ PARABOLOID_A, PARABOLOID_H0, PARABOLOID_R0, PARABOLOID_BOX = 1.0, 0.1, 0.8, 4.0
 #: the 2-D paraboloid, ``(N, periods)`` (issue 13): the bars of this case.
 STANDARD_PARABOLOID = {(50, 1.0): 0.052, (50, 3.0): 0.130, (100, 1.0): 0.020, (100, 3.0): 0.042,
                        (200, 1.0): 0.0064, (200, 3.0): 0.0105}
+#: Ritter's depth error at the dam of a standard MUSCL-Hancock-HLL-minmod
+#: scheme at Nx = 500, t = 180 s (issue 13).
+STANDARD_RITTER = 1.1e-2
 #: The issue's bar for the paraboloid's order, N = 100 -> 200 at 3 T.
 PARABOLOID_ORDER_BAR = 1.5
 #: The times [periods] at which the paraboloid is evaluated (one run to the last).
@@ -337,6 +342,7 @@ def dam_break_order(h_left=20.0, h_right=10.0, nxs=(100, 500), t=DAM_BREAK_TIME)
 
 
 # -------------------------------------------------------------------- Test 2
+@cache
 @cache
 def _ritter_run(h_left, nx, times):
     dx, x = _centres(nx)
@@ -575,6 +581,89 @@ def paraboloid_figures(directory, ns=(50, 100, 200)):
     error_path = directory / "paraboloid_error.png"
     figure.savefig(error_path, dpi=90)
     return [section_path, error_path]
+
+
+def ritter_figure(directory, nxs=(100, 200, 500), t=180.0, h_left=10.0):
+    """``ritter_convergence.png`` in ``directory``: the depth error at the dam
+    at ``t`` against Nx on log axes, with the paper's two figures, the
+    standard scheme's and first- and second-order slopes for reference.
+    Returns its path."""
+    from pathlib import Path
+
+    from matplotlib.figure import Figure
+
+    path = Path(directory) / "ritter_convergence.png"
+    nxs = np.asarray(sorted(int(n) for n in nxs), dtype=float)
+    errors = np.array([[r.value for r in ritter_case(int(n), h_left=h_left) if r.time == float(t)][0]
+                       for n in nxs])
+    figure = Figure(figsize=(5.0, 4.0), layout="constrained")
+    ax = figure.subplots()
+    ax.loglog(nxs, 100.0 * errors, "o-", label="cSPH-TVD")
+    paper = sorted((n, e) for (time, n), e in PAPER_RITTER.items() if time == float(t))
+    ax.loglog([n for n, _ in paper], [100.0 * e for _, e in paper], "s", label="paper")
+    ax.loglog([500], [100.0 * STANDARD_RITTER], "^", label="standard MUSCL-Hancock-HLL")
+    for order, style in ((1, "k--"), (2, "k:")):
+        ax.loglog(nxs, 100.0 * errors[0] * (nxs[0] / nxs) ** order, style, lw=0.8,
+                  label=f"order {order}")
+    ax.set_xlabel("Nx")
+    ax.set_ylabel(f"depth error at the dam, t = {t:g} s [%]")
+    ax.set_title(f"Ritter, HL = {h_left:g} m")
+    ax.legend(fontsize="small")
+    figure.savefig(path, dpi=90)
+    return path
+
+
+def _axis(x):
+    """Profile abscissae in km or m, whichever the extent reads best in."""
+    x = np.asarray(x)
+    return (x / 1000.0, "x [km]") if np.ptp(x) >= 2000.0 else (x, "x [m]")
+
+
+def figures(results, directory):
+    """The figures of ``cspk validate`` in ``directory``: one PNG per case of
+    ``results`` with profiles (numerical at each Nx and time, exact dashed; a
+    2-D case its final depth map, ``validate_<case>.png``), the paraboloid's
+    section and error against N (:func:`paraboloid_figures`) and Ritter's
+    convergence at the dam (:func:`ritter_figure`). Returns the paths."""
+    from pathlib import Path
+
+    from matplotlib.figure import Figure
+
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    cases = {}
+    for result in results:
+        if result.numerical is not None:
+            cases.setdefault(result.case, []).append(result)
+    paths = []
+    for case, records in cases.items():
+        figure = Figure(figsize=(8.0, 4.5), layout="constrained")
+        ax = figure.subplots()
+        drawn, exact_drawn = set(), set()
+        for r in records:
+            if (r.nx, r.time) in drawn:
+                continue  # several measurements of one run share its profile
+            drawn.add((r.nx, r.time))
+            values = np.asarray(r.numerical)
+            if values.ndim == 2:
+                image = ax.imshow(values, origin="lower", cmap="YlGnBu")
+                figure.colorbar(image, ax=ax, label="depth [m]")
+                ax.set_title(f"{case}: depth at t = {r.time:g} s")
+                continue
+            x, label = _axis(r.x)
+            ax.plot(x, values, lw=1.2, label=f"Nx = {r.nx}, t = {r.time:g} s")
+            if r.exact is not None and r.time not in exact_drawn:
+                exact_drawn.add(r.time)
+                ax.plot(x, r.exact, "k--", lw=0.8, label=f"exact, t = {r.time:g} s")
+            ax.set_xlabel(label)
+            ax.set_ylabel(r.profile or "depth or free surface [m]")
+            ax.set_title(case)
+            ax.legend(fontsize="small")
+        slug = "".join(c if c.isalnum() else "_" for c in case.lower()).strip("_")
+        path = directory / f"validate_{'_'.join(filter(None, slug.split('_')))}.png"
+        figure.savefig(path, dpi=90)
+        paths.append(path)
+    return paths + paraboloid_figures(directory) + [ritter_figure(directory)]
 
 
 # -------------------------------------------------------------------- Test 4

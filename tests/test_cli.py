@@ -304,6 +304,9 @@ def test_validate_prints_the_table_writes_figures_and_fails_on_a_failure(
     ]
     asked = []
     monkeypatch.setattr(verification, "run_all", lambda quick: asked.append(quick) or records)
+    # the convergence figures run their own cases (tests/test_verification.py draws them)
+    monkeypatch.setattr(verification, "paraboloid_figures", lambda directory: [])
+    monkeypatch.setattr(verification, "ritter_figure", lambda directory: directory / "ritter.png")
     assert main(["validate", "--quick", "--output", str(tmp_path)]) == 1
     assert asked == [True]
     out = capsys.readouterr().out

@@ -88,7 +88,7 @@ def test_ritter_error_falls_with_time_and_resolution():
 def test_ritter_depth_at_dam_within_the_standard_scheme():
     # Issue 13: a standard MUSCL-Hancock-HLL-minmod scheme's 1.1 % at Nx = 500, t = 180 s.
     r = [r for r in v.ritter_case(500) if r.time == 180.0][0]
-    assert r.value <= 1.1e-2
+    assert v.STANDARD_RITTER == 1.1e-2 and r.value <= v.STANDARD_RITTER
 
 
 @xfail("measured order 0.91 over Nx=100/200/500 at t=180 s (errors 11.1, 6.05, 2.58 %); paper 1.55")
@@ -175,6 +175,18 @@ def test_paraboloid_figures_are_drawn(tmp_path):
     paths = v.paraboloid_figures(tmp_path, ns=(50, 100))
     assert [p.name for p in paths] == ["paraboloid_section.png", "paraboloid_error.png"]
     assert all(p.stat().st_size > 5000 for p in paths)
+
+
+def test_ritter_figure_is_drawn(tmp_path):
+    path = v.ritter_figure(tmp_path, nxs=(50, 100))
+    assert path.name == "ritter_convergence.png" and path.stat().st_size > 5000
+
+
+def test_profile_figures_name_their_units(tmp_path):
+    # a 4 m bowl in metres, a 25 km channel in km
+    assert v._axis(np.linspace(-2.0, 2.0, 5))[1] == "x [m]"
+    x, label = v._axis(np.linspace(0.0, 25_000.0, 5))
+    assert label == "x [km]" and x[-1] == 25.0
 
 
 def test_paraboloid_rejects_unevaluated_periods():
