@@ -159,3 +159,37 @@ def test_lake_at_rest_in_a_paraboloid_stays_exactly_at_rest():
     # (round-off of the absolute elevations in (13) only, as on any bed)
     assert np.abs(s.depth - depth).max() <= 1e-15
     assert np.abs(s.velocity()).max() <= 1e-12
+
+
+# ------------------------------------------------------- dry faces (Ritter)
+
+def test_dry_face_pressure_is_the_hll_pressure_flux():
+    from bmi_cspk.core.riemann import dry_face_pressure
+    h = 2.0
+    c, p = np.sqrt(GRAVITY * h), 0.5 * GRAVITY * h * h
+    # still water beside a dry bed: s_l = -c, s_r = 2c, so 2/3 of the column's
+    # pressure; the same for the mirrored face (momentum fluxes keep their sign)
+    assert dry_face_pressure(h, 0.0, 0.0, 0.0, GRAVITY) == pytest.approx(2.0 * p / 3.0, rel=1e-15)
+    assert dry_face_pressure(0.0, 0.0, h, 0.0, GRAVITY) == pytest.approx(2.0 * p / 3.0, rel=1e-15)
+    assert dry_face_pressure(h, 0.4 * c, 0.0, 0.0, GRAVITY) == dry_face_pressure(0.0, 0.0, h, -0.4 * c, GRAVITY)
+    # supersonic towards the dry side: the whole column; receding faster than
+    # its own front (u + 2c < 0): none
+    assert dry_face_pressure(h, 1.5 * c, 0.0, 0.0, GRAVITY) == p
+    assert dry_face_pressure(h, -2.5 * c, 0.0, 0.0, GRAVITY) == 0.0
+    # only where exactly one side is dry
+    assert dry_face_pressure(h, 0.3, 0.5 * h, -0.2, GRAVITY) == 0.0
+    assert dry_face_pressure(0.0, 0.3, 0.0, -0.2, GRAVITY) == 0.0
+
+
+@pytest.mark.parametrize("riemann", RIEMANN_SOLVERS.values())
+@pytest.mark.parametrize("step, handed", [(0.0, True), (5.0, True), (20.0, False)])
+def test_a_dam_face_hands_its_pressure_to_the_dry_side_unless_it_is_an_overfall(riemann, step, handed):
+    # Still water 1 m deep (cells q, l) beside dry cells (r, p) whose bed lies
+    # ``step`` lower: the solver's flux, plus the face pressure g h^2 / 3 unless
+    # the face beds are more than OVERFALL_DEPTHS depths apart.
+    assert 5.0 < fluxes.OVERFALL_DEPTHS < 20.0
+    wet, dry = (1.0, 0.0, 0.0, 0.0, 0, 0.0), (-step, 0.0, 0.0, -step, 0, 0.0)
+    f_h, f_un, f_ut = _scalar_face(LIMITERS["minmod"], riemann)(wet + wet + dry + dry, H, GRAVITY)
+    plain = riemann_flux(riemann, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, GRAVITY)
+    assert (f_h, f_ut) == (plain[0], plain[2]) and f_h > 0.0
+    assert f_un == pytest.approx(plain[1] + (GRAVITY / 3.0 if handed else 0.0), rel=1e-14, abs=1e-300)

@@ -63,12 +63,12 @@ def test_dam_break_records_carry_the_set_up():
 
 # ------------------------------------------------------------------- Test 2
 @pytest.mark.parametrize("nx, t, paper", [
-    pytest.param(500, 180.0, 1.4e-3, marks=xfail("measured 2.58 % at Nx=500, t=180 s; paper 0.14 %")),
-    pytest.param(100, 180.0, 1.7e-2, marks=xfail("measured 11.1 % at Nx=100, t=180 s; paper 1.7 %")),
-    pytest.param(500, 360.0, 5.4e-4, marks=xfail("measured 1.34 % at Nx=500, t=360 s; paper 0.054 %")),
-    pytest.param(100, 360.0, 7.6e-3, marks=xfail("measured 6.05 % at Nx=100, t=360 s; paper 0.76 %")),
-    pytest.param(500, 540.0, 3.1e-4, marks=xfail("measured 0.907 % at Nx=500, t=540 s; paper 0.031 %")),
-    pytest.param(100, 540.0, 4.8e-3, marks=xfail("measured 4.17 % at Nx=100, t=540 s; paper 0.48 %")),
+    pytest.param(500, 180.0, 1.4e-3, marks=xfail("measured 1.86 % at Nx=500, t=180 s; paper 0.14 %")),
+    pytest.param(100, 180.0, 1.7e-2, marks=xfail("measured 8.37 % at Nx=100, t=180 s; paper 1.7 %")),
+    pytest.param(500, 360.0, 5.4e-4, marks=xfail("measured 0.965 % at Nx=500, t=360 s; paper 0.054 %")),
+    pytest.param(100, 360.0, 7.6e-3, marks=xfail("measured 4.39 % at Nx=100, t=360 s; paper 0.76 %")),
+    pytest.param(500, 540.0, 3.1e-4, marks=xfail("measured 0.657 % at Nx=500, t=540 s; paper 0.031 %")),
+    pytest.param(100, 540.0, 4.8e-3, marks=xfail("measured 3.00 % at Nx=100, t=540 s; paper 0.48 %")),
 ])
 def test_ritter_depth_at_dam(nx, t, paper):
     r = [r for r in v.ritter_case(nx) if r.time == t][0]
@@ -84,14 +84,14 @@ def test_ritter_error_falls_with_time_and_resolution():
     assert all(f < c for f, c in zip(fine, coarse))
 
 
-@xfail("measured 2.58 % at Nx=500, t=180 s; standard scheme 1.1 %")
+@xfail("measured 1.86 % at Nx=500, t=180 s; standard scheme 1.1 %")
 def test_ritter_depth_at_dam_within_the_standard_scheme():
     # Issue 13: a standard MUSCL-Hancock-HLL-minmod scheme's 1.1 % at Nx = 500, t = 180 s.
     r = [r for r in v.ritter_case(500) if r.time == 180.0][0]
     assert r.value <= 1.1e-2
 
 
-@xfail("measured order 0.91 over Nx=100/200/500 at t=180 s (errors 11.1, 6.05, 2.58 %); paper 1.55")
+@xfail("measured order 0.94 over Nx=100/200/500 at t=180 s (errors 8.37, 4.39, 1.86 %); paper 1.55")
 def test_ritter_convergence_order_at_dam():
     # The paper's 1.7 % and 0.14 % at Nx = 100 and 500 are an order of 1.55.
     r = v.ritter_order()
@@ -101,7 +101,7 @@ def test_ritter_convergence_order_at_dam():
 # ------------------------------------------------------------------- Test 3
 @pytest.mark.parametrize("period, cells", [
     pytest.param(0.5, "all wet cells", marks=xfail("measured 0.562 % at Nx=100, t=T/2; paper 0.4 %")),
-    pytest.param(1.0, "all wet cells", marks=xfail("measured 0.830 % at Nx=100, t=T; paper 0.4 %")),
+    pytest.param(1.0, "all wet cells", marks=xfail("measured 0.825 % at Nx=100, t=T; paper 0.4 %")),
     (0.5, "inner 90 % of the lens"),
     (1.0, "inner 90 % of the lens"),  # 0.393 % since the shoreline bed (0.422 % before)
 ])
@@ -112,7 +112,7 @@ def test_thacker_surface_error(period, cells):
 
 
 @pytest.mark.slow
-@xfail("measured order 0.78 over Nx=100/200/400 at t=T (errors 0.392, 0.281, 0.133 %); paper 2")
+@xfail("measured order 0.78 over Nx=100/200/400 at t=T (errors 0.391, 0.28, 0.133 %); paper 2")
 def test_thacker_second_order():
     assert v.thacker_order().value >= 1.9
 
@@ -137,23 +137,20 @@ def test_paraboloid_exact_state_is_the_issues_oscillation():
     assert stage[0] == pytest.approx(h0 * (np.sqrt(1.0 - big_a**2) / (1.0 - big_a) - 1.0), rel=1e-12)
 
 
-@pytest.mark.parametrize("period, standard", [
-    (1.0, 0.020),
-    pytest.param(3.0, 0.042, marks=xfail("measured 4.45 % at N=100, t=3T; the standard scheme 4.2 %")),
-])
+@pytest.mark.parametrize("period, standard", [(1.0, 0.020), (3.0, 0.042)])
 def test_paraboloid_l1_error_within_the_standard_scheme(period, standard):
     r = pick(v.paraboloid_case(100), f"L1 relative depth error, t = {period:g} T")
     assert r.bar == standard and r.value <= standard and r.passed
 
 
-@xfail("measured 4.45 % at N=100, t=3T; issue 13's aim 1.4 %")
+@xfail("measured 4.17 % at N=100, t=3T; issue 13's aim 1.4 %")
 def test_paraboloid_l1_error_meets_the_aim():
     # Issue 13's aim: an unstructured second-order flood code's 0.014 at N = 100, 3T.
     assert pick(v.paraboloid_case(100), "L1 relative depth error, t = 3 T").value <= 0.014
 
 
 @pytest.mark.slow
-@xfail("measured order 1.47 at t=3T over N=100/200 (errors 4.45 %, 1.61 %); issue 13's bar 1.5")
+@xfail("measured order 1.49 at t=3T over N=100/200 (errors 4.17 %, 1.49 %); issue 13's bar 1.5")
 def test_paraboloid_second_order():
     r = v.paraboloid_order()
     assert r.bar == 1.5 and r.value >= 1.5
@@ -162,7 +159,7 @@ def test_paraboloid_second_order():
 @pytest.mark.slow
 @pytest.mark.parametrize("period, standard", [
     (1.0, 0.0064),
-    pytest.param(3.0, 0.0105, marks=xfail("measured 1.61 % at N=200, t=3T; the standard scheme 1.05 %")),
+    pytest.param(3.0, 0.0105, marks=xfail("measured 1.49 % at N=200, t=3T; the standard scheme 1.05 %")),
 ])
 def test_paraboloid_n200_within_the_standard_scheme(period, standard):
     assert pick(v.paraboloid_case(200), f"L1 relative depth error, t = {period:g} T").value <= standard

@@ -24,7 +24,7 @@ from numba import njit, prange
 
 from .boundaries import G
 from .limiters import limited_slope, minmod
-from .riemann import riemann_flux
+from .riemann import dry_face_pressure, riemann_flux
 from .sph import REAL, WATERFALL, classify_neighbour
 
 # The helpers of the face loop, inlined into it by LLVM whatever their size
@@ -38,6 +38,11 @@ INLINED = dict(error_model="numpy", forceinline=True)
 # its depth (``_slopes``). Uncapped, films on steep relief blew up; 10 keeps
 # most of the gain (README "Accuracy: where it goes").
 SHORE_BED_CAP = 10.0
+# A face whose two face beds differ by more than this many times the water
+# depth on it is a free overfall (``_face``): no pressure crosses it. On the
+# hugo site DEM films of 2 mm above 1-2 m steps otherwise took a pressure
+# impulse that drained cells kept, at 277 m/s (``tests/test_drying.py``).
+OVERFALL_DEPTHS = 10.0
 
 
 @njit(**INLINED)
@@ -121,13 +126,22 @@ def _face(e_l, n_l, t_l, b_l, c_l, d_l, se_l, sn_l, st_l, hb_l,
           e_r, n_r, t_r, b_r, c_r, d_r, se_r, sn_r, st_r, hb_r, h, riemann, g):
     """Flux through the face between cells l and r, given their slopes:
     MUSCL values of both, hydrostatic reconstruction against the higher of
-    the two face beds, the Riemann solver. Returns ``(f_h, f_un, f_ut)``."""
+    the two face beds, the Riemann solver. Returns ``(f_h, f_un, f_ut)``.
+
+    Where one side of the face is dry, the normal momentum flux also hands
+    the face pressure (``riemann.dry_face_pressure``) from the wet side to
+    the dry one, which the Lagrangian stage could not give it; not over a
+    free overfall (face beds more than ``OVERFALL_DEPTHS`` depths apart),
+    where the water leaves the brink without pressure."""
     eta_l, un_l, ut_l, bf_l = _face_values(1.0, e_l, n_l, t_l, b_l, d_l, se_l, sn_l, st_l, hb_l, h)
     eta_r, un_r, ut_r, bf_r = _face_values(-1.0, e_r, n_r, t_r, b_r, d_r, se_r, sn_r, st_r, hb_r,
                                            h)
     b_face = max(bf_l, bf_r)
-    f_h, f_un, f_ut = riemann_flux(riemann, max(0.0, eta_l - b_face), un_l, ut_l,
-                                   max(0.0, eta_r - b_face), un_r, ut_r, g)
+    h_l = max(0.0, eta_l - b_face)
+    h_r = max(0.0, eta_r - b_face)
+    f_h, f_un, f_ut = riemann_flux(riemann, h_l, un_l, ut_l, h_r, un_r, ut_r, g)
+    overfall = abs(bf_l - bf_r) > OVERFALL_DEPTHS * max(h_l, h_r)
+    f_un = f_un + (0.0 if overfall else dry_face_pressure(h_l, un_l, h_r, un_r, g))
     shut = (c_l != 0) | (c_r != 0)  # a face touching a closed cell carries nothing
     return (0.0 if shut else f_h), (0.0 if shut else f_un), (0.0 if shut else f_ut)
 

@@ -51,6 +51,29 @@ def wave_speed_bounds(h_l, u_l, h_r, u_r, g):
 
 
 @njit(**FAST)
+def dry_face_pressure(h_l, u_l, h_r, u_r, g):
+    """The pressure part ``(s_r p_l - s_l p_r) / (s_r - s_l)`` of the full
+    system's HLL momentum flux, ``p = g h^2 / 2``, at a face with exactly one
+    dry side (0 at every other face), upwinded as ``hll_flux``: ``p_l`` where
+    ``s_l >= 0``, ``p_r`` where ``s_r <= 0``.
+
+    The Lagrangian stage cannot apply a face's pressure to the water that a
+    dry cell receives through it (the cell held none), and its gradient
+    (13) pushes the wet side with the whole column instead (at a dam on a
+    dry bed: ``g h^2 / 2``, where the HLL face pressure is ``g h^2 / 3``).
+    ``fluxes._face`` hands this pressure from the wet side to the dry one as
+    a momentum flux: Ritter's depth at the dam, Nx = 500, t = 180 s, 2.58 ->
+    1.86 %; the 2-D paraboloid's L1 error at N = 100, T / 3T, 0.0161 /
+    0.0445 -> 0.0156 / 0.0417.
+    """
+    s_l, s_r = wave_speed_bounds(h_l, u_l, h_r, u_r, g)
+    p_l = 0.5 * g * h_l * h_l
+    p_r = 0.5 * g * h_r * h_r
+    p = p_l if s_l >= 0.0 else (p_r if s_r <= 0.0 else (s_r * p_l - s_l * p_r) / (s_r - s_l))
+    return p if (h_l <= 0.0) != (h_r <= 0.0) else 0.0
+
+
+@njit(**FAST)
 def hll_flux(h_l, un_l, ut_l, h_r, un_r, ut_r, g):
     """Harten-Lax-van Leer flux of the advective system (the paper's choice)."""
     s_l, s_r = wave_speed_bounds(h_l, un_l, h_r, un_r, g)
