@@ -63,12 +63,12 @@ def test_dam_break_records_carry_the_set_up():
 
 # ------------------------------------------------------------------- Test 2
 @pytest.mark.parametrize("nx, t, paper", [
-    pytest.param(500, 180.0, 1.4e-3, marks=xfail("measured 2.58 % at Nx=500, t=180 s; paper 0.14 %")),
-    pytest.param(100, 180.0, 1.7e-2, marks=xfail("measured 11.1 % at Nx=100, t=180 s; paper 1.7 %")),
-    pytest.param(500, 360.0, 5.4e-4, marks=xfail("measured 1.34 % at Nx=500, t=360 s; paper 0.054 %")),
-    pytest.param(100, 360.0, 7.6e-3, marks=xfail("measured 6.05 % at Nx=100, t=360 s; paper 0.76 %")),
-    pytest.param(500, 540.0, 3.1e-4, marks=xfail("measured 0.907 % at Nx=500, t=540 s; paper 0.031 %")),
-    pytest.param(100, 540.0, 4.8e-3, marks=xfail("measured 4.17 % at Nx=100, t=540 s; paper 0.48 %")),
+    pytest.param(500, 180.0, 1.4e-3, marks=xfail("measured 1.86 % at Nx=500, t=180 s; paper 0.14 %")),
+    pytest.param(100, 180.0, 1.7e-2, marks=xfail("measured 8.37 % at Nx=100, t=180 s; paper 1.7 %")),
+    pytest.param(500, 360.0, 5.4e-4, marks=xfail("measured 0.965 % at Nx=500, t=360 s; paper 0.054 %")),
+    pytest.param(100, 360.0, 7.6e-3, marks=xfail("measured 4.39 % at Nx=100, t=360 s; paper 0.76 %")),
+    pytest.param(500, 540.0, 3.1e-4, marks=xfail("measured 0.657 % at Nx=500, t=540 s; paper 0.031 %")),
+    pytest.param(100, 540.0, 4.8e-3, marks=xfail("measured 3.00 % at Nx=100, t=540 s; paper 0.48 %")),
 ])
 def test_ritter_depth_at_dam(nx, t, paper):
     r = [r for r in v.ritter_case(nx) if r.time == t][0]
@@ -84,14 +84,14 @@ def test_ritter_error_falls_with_time_and_resolution():
     assert all(f < c for f, c in zip(fine, coarse))
 
 
-@xfail("measured 2.58 % at Nx=500, t=180 s; standard scheme 1.1 %")
+@xfail("measured 1.86 % at Nx=500, t=180 s; standard scheme 1.1 %")
 def test_ritter_depth_at_dam_within_the_standard_scheme():
     # Issue 13: a standard MUSCL-Hancock-HLL-minmod scheme's 1.1 % at Nx = 500, t = 180 s.
     r = [r for r in v.ritter_case(500) if r.time == 180.0][0]
     assert v.STANDARD_RITTER == 1.1e-2 and r.value <= v.STANDARD_RITTER
 
 
-@xfail("measured order 0.91 over Nx=100/200/500 at t=180 s (errors 11.1, 6.05, 2.58 %); paper 1.55")
+@xfail("measured order 0.94 over Nx=100/200/500 at t=180 s (errors 8.37, 4.39, 1.86 %); paper 1.55")
 def test_ritter_convergence_order_at_dam():
     # The paper's 1.7 % and 0.14 % at Nx = 100 and 500 are an order of 1.55.
     r = v.ritter_order()
@@ -100,12 +100,12 @@ def test_ritter_convergence_order_at_dam():
 
 # ------------------------------------------------------------------- Test 3
 @pytest.mark.parametrize("period, cells", [
-    # 0.124 / 0.147 % since the bed gradient at the displaced particle and the
+    # 0.123 / 0.131 % since the bed gradient at the displaced particle and the
     # bank mirror (0.562 / 0.830 % before)
     (0.5, "all wet cells"),
     (1.0, "all wet cells"),
-    (0.5, "inner 90 % of the lens"),  # 0.109 % (0.290 % before)
-    (1.0, "inner 90 % of the lens"),  # 0.086 % (0.393 % before)
+    (0.5, "inner 90 % of the lens"),  # 0.107 % (0.290 % before)
+    (1.0, "inner 90 % of the lens"),  # 0.092 % (0.393 % before)
 ])
 def test_thacker_surface_error(period, cells):
     t = period * v.thacker_period()
@@ -114,13 +114,13 @@ def test_thacker_surface_error(period, cells):
 
 
 @pytest.mark.slow
-@xfail("measured order 0.84 over Nx=100/200/400 at t=T (errors 0.085, 0.072, 0.027 %); paper 2")
+@xfail("measured order 0.87 over Nx=100/200/400 at t=T (errors 0.089, 0.071, 0.027 %); paper 2")
 def test_thacker_second_order():
     assert v.thacker_order().value >= 1.9
 
 
 @pytest.mark.slow
-@xfail("measured order 0.84 over Nx=100/200/400 at t=T (errors 0.085, 0.072, 0.027 %); issue 13's bar 1.5")
+@xfail("measured order 0.87 over Nx=100/200/400 at t=T (errors 0.089, 0.071, 0.027 %); issue 13's bar 1.5")
 def test_thacker_order_meets_the_issue_bar():
     # Issue 13: at least 1.5 over Nx = 100/200/400 (inner region).
     assert v.thacker_order().value >= 1.5
@@ -140,16 +140,16 @@ def test_paraboloid_exact_state_is_the_issues_oscillation():
 
 
 @pytest.mark.parametrize("period, standard", [
-    (1.0, 0.020),  # 0.96 %
-    (3.0, 0.042),  # 2.46 % (4.45 % before the bank mirror, the bed at the displaced particle and
-                   # films on smooth slopes)
+    (1.0, 0.020),  # 0.98 %
+    (3.0, 0.042),  # 2.49 % (4.45 % before the bank mirror, the bed at the displaced particle,
+                   # films on smooth slopes and the dry-face pressure)
 ])
 def test_paraboloid_l1_error_within_the_standard_scheme(period, standard):
     r = pick(v.paraboloid_case(100), f"L1 relative depth error, t = {period:g} T")
     assert r.bar == standard and r.value <= standard and r.passed
 
 
-@xfail("measured 2.46 % at N=100, t=3T; issue 13's aim 1.4 %")
+@xfail("measured 2.49 % at N=100, t=3T; issue 13's aim 1.4 %")
 def test_paraboloid_l1_error_meets_the_aim():
     # Issue 13's aim: an unstructured second-order flood code's 0.014 at N = 100, 3T.
     assert pick(v.paraboloid_case(100), "L1 relative depth error, t = 3 T").value <= 0.014
@@ -157,15 +157,15 @@ def test_paraboloid_l1_error_meets_the_aim():
 
 @pytest.mark.slow
 def test_paraboloid_second_order():
-    # 2.00 at t = 3T over N = 100/200 (errors 2.46 %, 0.62 %; 1.47 before)
+    # 1.99 at t = 3T over N = 100/200 (errors 2.49 %, 0.63 %; 1.47 before)
     r = v.paraboloid_order()
     assert r.bar == 1.5 and r.value >= 1.5
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("period, standard", [
-    (1.0, 0.0064),  # 0.23 %
-    (3.0, 0.0105),  # 0.62 % (1.61 % before)
+    (1.0, 0.0064),  # 0.24 %
+    (3.0, 0.0105),  # 0.63 % (1.61 % before)
 ])
 def test_paraboloid_n200_within_the_standard_scheme(period, standard):
     assert pick(v.paraboloid_case(200), f"L1 relative depth error, t = {period:g} T").value <= standard
