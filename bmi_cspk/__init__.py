@@ -4,6 +4,8 @@ The numerical core (:class:`CsphTvd`) needs only numpy and numba; it and the
 Landlab component (:class:`CsphTvdFlow`) are imported on first use, so
 ``import bmi_cspk`` stays light. The BMI 2.0 class (:class:`BmiCsphTvd`) is
 imported eagerly (see below) but loads the core only when a model starts.
+Importing the package changes nothing else in the process; :func:`tune` is the
+opt-in for the process-wide OpenMP wait policy.
 """
 
 from ._lazy import lazy_attributes
@@ -18,6 +20,7 @@ _LAZY = {
     "CsphTvd": "bmi_cspk.core.solver",
     "CsphTvdFlow": "bmi_cspk.component",
     "SolverInternalError": "bmi_cspk.core.solver",
+    "tune": "bmi_cspk.tuning",
 }
 
 __all__ = list(_LAZY) + ["BmiCsphTvd", "__version__"]

@@ -52,6 +52,7 @@ from pathlib import Path
 import numpy as np
 
 from bmi_cspk.core.solver import CsphTvd
+from bmi_cspk.tuning import tune
 
 DEFAULT_SIZES = (256, 512, 1024, 2048)
 QUICK_SIZES = (16, 32)
@@ -489,6 +490,7 @@ def machine_info():
         "usable_cpus": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
         "numba_threads": numba.get_num_threads(),
         "numba_threading_layer": _threading_layer(),
+        "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
         "platform": platform.platform(),
         "python": platform.python_version(),
         "numpy": np.__version__,
@@ -641,7 +643,8 @@ def format_report(record, table=True):
     False: ``main`` prints its rows as they come), compile times, profile, bars."""
     m = record["machine"]
     lines = [f"bmi_cspk benchmark: circular dam break, {m['cpu_model']}, "
-             f"{m['usable_cpus']} CPU(s), {m['numba_threads']} numba thread(s)"]
+             f"{m['usable_cpus']} CPU(s), {m['numba_threads']} numba thread(s)"
+             + (f", OMP_WAIT_POLICY={m['omp_wait_policy']}" if m.get("omp_wait_policy") else "")]
     src = record.get("source")
     if src:
         lines.append(f"bmi_cspk at commit {src['commit'][:10]}"
@@ -809,6 +812,9 @@ def build_parser(prog=None):
     work.add_argument("--sim-time", type=_positive_float,
                       help="simulated seconds per size instead of a step count")
     p.add_argument("--threads", type=_threads, help="numba threads (numba.set_num_threads)")
+    p.add_argument("--passive-wait", action="store_true",
+                   help="idle OpenMP threads sleep instead of spinning (bmi_cspk.tune(); faster on a "
+                        "busy host with few cores)")
     p.add_argument("--no-overland", action="store_true",
                    help="skip Landlab's OverlandFlow comparison")
     p.add_argument("--output", type=Path, default=Path("."),
@@ -821,6 +827,8 @@ def build_parser(prog=None):
 def main(argv=None, prog=None):
     """Run the benchmark from command-line arguments; returns the exit status."""
     args = build_parser(prog).parse_args(argv)
+    if args.passive_wait:
+        tune("PASSIVE")
     sizes = args.sizes or (QUICK_SIZES if args.quick else DEFAULT_SIZES)
     record = run_benchmark(sizes, steps=args.steps, sim_time=args.sim_time, threads=args.threads,
                            overland=not args.no_overland, quick=args.quick,

@@ -1,0 +1,137 @@
+"""Importing and running the package changes nothing for the rest of the process.
+
+``bmi_cspk`` shares its Python process with Landlab components and users' own
+numba kernels, so neither importing it nor stepping a solver may set an LLVM
+command-line option (it would change how every later numba kernel compiles) or
+an environment variable such as ``OMP_WAIT_POLICY`` (libgomp reads it when it
+loads, for every OpenMP region of the process). Each check runs in a fresh
+interpreter, where nothing has been imported or compiled yet.
+"""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+# numba is imported first: it sets an LLVM option of its own on import where
+# Intel's SVML is installed. Every later call of ``set_option`` is recorded.
+_PROBE = """
+import json, os, sys
+import numba
+import llvmlite.binding
+import llvmlite.binding.options
+
+calls = []
+
+def recording_set_option(name, option):
+    calls.append([name, option])
+
+llvmlite.binding.set_option = llvmlite.binding.options.set_option = recording_set_option
+environ = dict(os.environ)
+
+import numpy as np
+import bmi_cspk
+import bmi_cspk.core
+# above the solver's serial threshold, so that the kernels run on the thread pool
+ny, nx = 128, 136
+solver = bmi_cspk.CsphTvd(np.zeros((ny, nx)), 1.0, depth=np.linspace(1.0, 2.0, nx) * np.ones((ny, 1)))
+solver.step()
+solver.step()
+
+added = sorted(set(os.environ) - set(environ))
+changed = sorted(k for k in environ if os.environ.get(k) != environ[k])
+print(json.dumps({"calls": calls, "added": added, "changed": changed,
+                  "layer": numba.threading_layer(), "steps": solver.n_steps}))
+"""
+
+
+def _probe(**env):
+    environ = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    environ.update(env)
+    done = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, text=True,
+                          timeout=600, env=environ)
+    assert done.returncode == 0, done.stderr[-4000:]
+    return json.loads(done.stdout.splitlines()[-1])
+
+
+def test_import_and_step_leave_llvm_options_and_environment_alone():
+    # two threads, so that the parallel kernels start numba's thread pool
+    out = _probe(NUMBA_NUM_THREADS="2")
+    assert out["steps"] == 2  # the kernels ran (compiled or loaded from the cache)
+    assert out["layer"] is not None
+    assert out["calls"] == []
+    assert out["added"] == []
+    assert out["changed"] == []
+
+
+# A parallel kernel starts numba's OpenMP threads; then the process sleeps and
+# its CPU time (all threads) shows whether the idle threads spin or sleep.
+_IDLE_CPU = """
+import json, os, resource, sys, time
+import bmi_cspk
+{before}
+import numba
+import numpy as np
+
+@numba.njit(parallel=True)
+def total(a):
+    s = 0.0
+    for i in numba.prange(a.size):
+        s += a[i]
+    return s
+
+total(np.ones(1000))
+
+def cpu():
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+c0 = cpu()
+time.sleep(0.5)
+idle = cpu() - c0
+{after}
+print(json.dumps({{"idle_cpu_s": idle, "layer": numba.threading_layer(),
+                   "policy": os.environ.get("OMP_WAIT_POLICY")}}))
+"""
+
+
+def _idle_cpu(before="", after=""):
+    environ = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    environ["NUMBA_NUM_THREADS"] = "2"
+    done = subprocess.run([sys.executable, "-c", _IDLE_CPU.format(before=before, after=after)],
+                          capture_output=True, text=True, timeout=300, env=environ)
+    assert done.returncode == 0, done.stderr[-4000:]
+    return json.loads(done.stdout.splitlines()[-1])
+
+
+def test_tune_sets_the_wait_policy_the_openmp_threads_then_use():
+    active = _idle_cpu(before="bmi_cspk.tune('ACTIVE')")
+    passive = _idle_cpu(before="bmi_cspk.tune()")
+    if active["layer"] != "omp":
+        pytest.skip(f"numba's threading layer here is {active['layer']!r}, not OpenMP")
+    assert (active["policy"], passive["policy"]) == ("ACTIVE", "PASSIVE")
+    # over 0.5 s of sleep: the spinning worker burns CPU (0.25-0.33 s measured on
+    # a busy 2-core host), the sleeping one none
+    assert active["idle_cpu_s"] > 0.05
+    assert passive["idle_cpu_s"] < 0.02
+
+
+def test_tune_after_the_threads_started_raises_and_changes_nothing():
+    out = _idle_cpu(after="""
+try:
+    bmi_cspk.tune()
+except RuntimeError as e:
+    assert "too late" in str(e) and "before the first parallel numba kernel" in str(e), e
+else:
+    raise AssertionError("tune() after the threads started did not raise")
+""")
+    assert out["policy"] is None
+
+
+def test_tune_rejects_an_unknown_policy():
+    from bmi_cspk import tune
+
+    with pytest.raises(ValueError, match="wait_policy: expected one of"):
+        tune("passive")
