@@ -23,7 +23,7 @@ def tune(wait_policy="PASSIVE"):
 
     numba's OpenMP threading layer (the one taken where libgomp is present,
     see ``numba.threading_layer()``) lets its idle threads spin between
-    parallel regions. A step runs about twenty short regions with Python in
+    parallel regions. A step runs ten short parallel regions with Python in
     between, so on a host with few cores and other busy processes the
     spinning threads take the cores the working ones need. ``"PASSIVE"``
     makes them sleep instead. Measured on a shared 2-vCPU Intel Xeon
