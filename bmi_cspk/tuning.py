@@ -21,8 +21,8 @@ _SHARED_OPENMP = re.compile(r"/(libgomp|libiomp5|libomp)\.so[^/\s]*$", re.MULTIL
 def tune(wait_policy="PASSIVE"):
     """Set ``OMP_WAIT_POLICY`` for this process before numba's threads start.
 
-    numba's OpenMP threading layer (the one taken where libgomp is present,
-    see ``numba.threading_layer()``) lets its idle threads spin between
+    numba's OpenMP threading layer (the one used on this project's hosts;
+    ``numba.threading_layer()`` names it) lets its idle threads spin between
     parallel regions. A step runs ten short parallel regions with Python in
     between, so on a host with few cores and other busy processes the
     spinning threads take the cores the working ones need. ``"PASSIVE"``
