@@ -2,7 +2,7 @@
 
 import sys
 
-from bmi_cspk.cli import main
+from bmi_cspk.cli import console_main
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(console_main())

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -177,6 +178,19 @@ def _one_line(error: BaseException) -> str:
     text = error.args[0] if isinstance(error, KeyError) and error.args else error
     parts = [line.strip() for line in str(text).splitlines() if line.strip()]
     return " ".join(parts) or type(error).__name__
+
+
+def console_main() -> int:
+    """The ``cspk`` program (and ``python -m bmi_cspk``). It owns its process,
+    so unless ``OMP_WAIT_POLICY`` is exported it lets numba's idle OpenMP
+    threads sleep between the step's parallel regions (:func:`bmi_cspk.tune`;
+    1.5-3.4x per step on a busy 2-core host, README "Performance"), before
+    anything has started them; then :func:`main` on ``sys.argv``."""
+    if "OMP_WAIT_POLICY" not in os.environ:
+        from bmi_cspk.tuning import tune
+
+        tune("PASSIVE")
+    return main()
 
 
 def main(argv: Sequence[str] | None = None) -> int:

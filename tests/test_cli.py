@@ -1,5 +1,6 @@
 """The ``cspk`` command line: demo, run (rain, outputs), bench dispatch, user errors."""
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -318,3 +319,31 @@ def test_validate_prints_the_table_writes_figures_and_fails_on_a_failure(
 
     monkeypatch.setattr(verification, "run_all", lambda quick: records[:2])
     assert main(["-q", "validate", "--output", str(tmp_path)]) == 0
+
+
+@pytest.mark.parametrize("exported", [None, "ACTIVE"])
+def test_the_program_waits_passively_unless_the_user_chose(monkeypatch, exported):
+    # cspk owns its process: it asks for passive OpenMP waiting before anything
+    # starts numba's threads, unless OMP_WAIT_POLICY is exported.
+    from bmi_cspk import tuning
+
+    asked = []
+    monkeypatch.setattr(tuning, "tune", lambda policy: asked.append(policy))
+    monkeypatch.setattr(cli, "main", lambda argv=None: 7)
+    if exported is None:
+        monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)
+    else:
+        monkeypatch.setenv("OMP_WAIT_POLICY", exported)
+    assert cli.console_main() == 7
+    assert asked == ([] if exported else ["PASSIVE"])
+
+
+def test_python_dash_m_waits_passively():
+    code = ("import os, runpy, sys; sys.argv = ['cspk', '--version']\n"
+            "try:\n    runpy.run_module('bmi_cspk', run_name='__main__')\n"
+            "except SystemExit:\n    pass\n"
+            "print(os.environ.get('OMP_WAIT_POLICY'))")
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=env, check=True)
+    assert done.stdout.split()[-1] == "PASSIVE"
