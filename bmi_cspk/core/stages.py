@@ -194,6 +194,22 @@ def _bank_mirror(x_a, y_a, bank_a, real_a, x_b, y_b, bank_b, real_b):
             (x_a if from_a else x_b), (y_a if from_a else y_b))
 
 
+@njit(**HELPER)
+def _block_gradient(x, y, bank, real):
+    """The sum (13) over the 3x3 block from its eight neighbours' terms, in
+    the order SW, S, SE, W, E, NW, N, NE (tuples of ``_static_term``'s or
+    ``_moving_term``'s results), a dry bank's term the mirror of the real
+    particle's opposite it (``_bank_mirror``), summed in that order (a loop
+    over the block's rows). Returns ``(d eta / dx, d eta / dy)``."""
+    x0, y0, x7, y7 = _bank_mirror(x[0], y[0], bank[0], real[0], x[7], y[7], bank[7], real[7])
+    x1, y1, x6, y6 = _bank_mirror(x[1], y[1], bank[1], real[1], x[6], y[6], bank[6], real[6])
+    x2, y2, x5, y5 = _bank_mirror(x[2], y[2], bank[2], real[2], x[5], y[5], bank[5], real[5])
+    x3, y3, x4, y4 = _bank_mirror(x[3], y[3], bank[3], real[3], x[4], y[4], bank[4], real[4])
+    gx = ((((((x0 + x1) + x2) + x3) + x4) + x5) + x6) + x7
+    gy = ((((((y0 + y1) + y2) + y3) + y4) + y5) + y6) + y7
+    return gx, gy
+
+
 @njit(**KERNEL)
 def lagrangian_predictor(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
                          fric_kind, fric, coriolis, wsx, wsy, nu, wx, wy,
@@ -259,13 +275,9 @@ def lagrangian_predictor(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
             x7, y7, bank7, real7 = _static_term(h0[jn, ie], bp[jn, ie], closed[jn, ie],
                                                 min(sill_e, sill_n), dbx + dby, wx[2, 2], wy[2, 2],
                                                 eta_i, b_i)
-            # a dry bank mirrors the real particle opposite it (``sph``)
-            x0, y0, x7, y7 = _bank_mirror(x0, y0, bank0, real0, x7, y7, bank7, real7)
-            x1, y1, x6, y6 = _bank_mirror(x1, y1, bank1, real1, x6, y6, bank6, real6)
-            x2, y2, x5, y5 = _bank_mirror(x2, y2, bank2, real2, x5, y5, bank5, real5)
-            x3, y3, x4, y4 = _bank_mirror(x3, y3, bank3, real3, x4, y4, bank4, real4)
-            gx = ((((((x0 + x1) + x2) + x3) + x4) + x5) + x6) + x7
-            gy = ((((((y0 + y1) + y2) + y3) + y4) + y5) + y6) + y7
+            gx, gy = _block_gradient((x0, x1, x2, x3, x4, x5, x6, x7), (y0, y1, y2, y3, y4, y5, y6, y7),
+                                     (bank0, bank1, bank2, bank3, bank4, bank5, bank6, bank7),
+                                     (real0, real1, real2, real3, real4, real5, real6, real7))
             wet = h > 0.0
             hu_ss = hu0[jj, ii] - half * g * h * (gx if wet else 0.0)
             hv_ss = hv0[jj, ii] - half * g * h * (gy if wet else 0.0)
@@ -483,13 +495,9 @@ def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
                                                     pair_ne[b, up, ii], -dx + (dxi - dxp[jn, ie]),
                                                     -dy + (dyi - dyp[jn, ie]), wx[2, 2], wy[2, 2],
                                                     eta_i, b_i, h_half, inv_mx, inv_my)
-                # a dry bank mirrors the real particle opposite it (``sph``)
-                x0, y0, x7, y7 = _bank_mirror(x0, y0, bank0, real0, x7, y7, bank7, real7)
-                x1, y1, x6, y6 = _bank_mirror(x1, y1, bank1, real1, x6, y6, bank6, real6)
-                x2, y2, x5, y5 = _bank_mirror(x2, y2, bank2, real2, x5, y5, bank5, real5)
-                x3, y3, x4, y4 = _bank_mirror(x3, y3, bank3, real3, x4, y4, bank4, real4)
-                gx = ((((((x0 + x1) + x2) + x3) + x4) + x5) + x6) + x7
-                gy = ((((((y0 + y1) + y2) + y3) + y4) + y5) + y6) + y7
+                gx, gy = _block_gradient((x0, x1, x2, x3, x4, x5, x6, x7), (y0, y1, y2, y3, y4, y5, y6, y7),
+                                         (bank0, bank1, bank2, bank3, bank4, bank5, bank6, bank7),
+                                         (real0, real1, real2, real3, real4, real5, real6, real7))
                 real_x = real3 & real4
                 real_y = real1 & real6
                 bxx = _bed_curvature(b_i, bp[jj, iw], bp[jj, ie], bp[jj, ii - 2], bp[jj, ii + 2])
