@@ -486,6 +486,7 @@ def machine_info():
 
     info = {
         "cpu_model": _cpu_model(),
+        **_vector_target(),
         "logical_cpus": os.cpu_count(),
         "usable_cpus": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
         "numba_threads": numba.get_num_threads(),
@@ -515,6 +516,23 @@ def source_revision():
     except (OSError, subprocess.CalledProcessError):
         return None
     return {"commit": commit, "core_modified": bool(dirty)}
+
+
+# The x86 vector extensions that decide how the kernels vectorise, as LLVM names them.
+VECTOR_FEATURES = ("sse4.2", "avx", "avx2", "fma", "avx512f", "avx512dq", "avx512bw", "avx512vl")
+
+
+def _vector_target():
+    """What numba compiles the kernels for: the CPU name LLVM targets (the
+    host's, or ``NUMBA_CPU_NAME``'s) and the vector extensions the host has
+    (``vector_extensions``) and the code may use (the target's)."""
+    import llvmlite.binding as llvm
+    from numba.core import config
+
+    host = llvm.get_host_cpu_features()
+    has = [f for f in VECTOR_FEATURES if host.get(f, False)]
+    return {"numba_cpu_name": config.CPU_NAME or llvm.get_host_cpu_name(),
+            "vector_extensions": has}
 
 
 def _cpu_model():
@@ -643,7 +661,8 @@ def format_report(record, table=True):
     False: ``main`` prints its rows as they come), compile times, profile, bars."""
     m = record["machine"]
     lines = [f"bmi_cspk benchmark: circular dam break, {m['cpu_model']}, "
-             f"{m['usable_cpus']} CPU(s), {m['numba_threads']} numba thread(s)"
+             f"{m['usable_cpus']} CPU(s), {m['numba_threads']} numba thread(s), compiled for "
+             f"{m['numba_cpu_name']} ({' '.join(m['vector_extensions'])})"
              + (f", OMP_WAIT_POLICY={m['omp_wait_policy']}" if m.get("omp_wait_policy") else "")]
     src = record.get("source")
     if src:

@@ -45,6 +45,8 @@ def test_quick_run_writes_a_complete_record(quick_record):
         "compile time, cold [s]", "rate / OverlandFlow rate (paired median, worst size)"}
     m = r["machine"]
     assert m["cpu_model"] and m["numba_threads"] >= 1
+    # x86-64 hosts have SSE4.2 at least; the target is named (AVX2 and AVX-512 hosts differ)
+    assert m["numba_cpu_name"] and "sse4.2" in m["vector_extensions"]
     assert r["source"] is None or len(r["source"]["commit"]) == 40
 
 
