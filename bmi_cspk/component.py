@@ -543,6 +543,7 @@ class CsphTvdFlow(Component):
         mannings_n=0.0,
         rainfall_intensity=0.0,
         courant=0.5,
+        courant_rule="sum",
         limiter="minmod",
         riemann="hll",
         boundaries=None,
@@ -569,6 +570,10 @@ class CsphTvdFlow(Component):
             ``water__unit_flux_in``; see the property of that name.
         courant : float, optional
             Courant number ``K`` of the time step (eq. 26), ``0 < K < 1``.
+        courant_rule : str, optional
+            How (26) combines the x and y signal rates: ``"sum"`` (the
+            default) or ``"max"``, the faster direction alone (the core's
+            ``courant_rule``).
         limiter : str, optional
             Slope limiter of the TVD stage (``"minmod"`` and the core's others).
         riemann : str, optional
@@ -660,6 +665,7 @@ class CsphTvdFlow(Component):
             boundaries=sides,
             closed=closed,
             courant=courant,
+            courant_rule=courant_rule,
             limiter=limiter,
             riemann=riemann,
             gravity=g,

@@ -56,6 +56,10 @@ optional):
     Chezy's C in m^1/2 s-1 (a number > 0). Default: no Chezy friction.
 ``courant``
     Courant number K of the time step (26), 0 < K < 1. Default 0.5.
+``courant_rule``
+    How the time step (26) combines a cell's x and y signal rates: ``sum``
+    (the default) or ``max``, the faster direction alone, as the paper writes
+    (26) (:mod:`bmi_cspk.core.timestep`).
 ``end_time``
     Model end time in s, > 0. Default the largest float (no end).
 ``limiter``
@@ -128,6 +132,7 @@ from bmi_cspk.core.specs import (
     parse_segments,
     segment_cells,
 )
+from bmi_cspk.core.timestep import courant_rule_weight
 
 if TYPE_CHECKING:
     from bmi_cspk.io import DEM
@@ -155,6 +160,7 @@ TOP_LEVEL_KEYS = (
     "manning_n",
     "chezy",
     "courant",
+    "courant_rule",
     "end_time",
     "limiter",
     "riemann",
@@ -211,6 +217,7 @@ class Config:
     manning_n: float | Path | None = None
     chezy: float | None = None
     courant: float = 0.5
+    courant_rule: str = "sum"
     end_time: float = sys.float_info.max
     limiter: str = "minmod"
     riemann: str = "hll"
@@ -352,6 +359,9 @@ def _parse(
         options["courant"] = as_number(
             raw["courant"], "courant", minimum=0.0, maximum=1.0, strict=True
         )
+    if "courant_rule" in raw:
+        courant_rule_weight(raw["courant_rule"])
+        options["courant_rule"] = raw["courant_rule"]
     if "end_time" in raw:
         options["end_time"] = as_number(
             raw["end_time"], "end_time", minimum=0.0, strict=True
@@ -600,6 +610,7 @@ def build_solver(config: Config, domain: DEM | None = None):
         boundaries=solver_boundaries(config.boundaries, domain),
         closed=domain.closed,
         courant=config.courant,
+        courant_rule=config.courant_rule,
         limiter=config.limiter,
         riemann=config.riemann,
         gravity=config.gravity,

@@ -78,6 +78,7 @@ from numba import njit
 
 from .forces import velocity
 from .sph import REAL, classify_neighbour
+from .timestep import combined_rate
 
 G = 2  # halo depth: MUSCL needs the slope of the first ghost cell
 WEST, EAST, SOUTH, NORTH = 0, 1, 2, 3
@@ -365,7 +366,8 @@ def _outfall_inner(h, hu, hv, b, closed, edge, jj, ii, jk, ik, a0, a1):
 
 
 @njit(cache=True)
-def apply_imposed_ghosts(h, hu, hv, b, closed, edge, edge_q, edge_h, g, h_dry, open_only, momentum, ax, ay):
+def apply_imposed_ghosts(h, hu, hv, b, closed, edge, edge_q, edge_h, g, h_dry, open_only, momentum, ax, ay,
+                         cross):
     """Overwrite the halo of depth and momentum on open and characteristic
     sides from the boundary cells' state.
 
@@ -376,9 +378,10 @@ def apply_imposed_ghosts(h, hu, hv, b, closed, edge, edge_q, edge_h, g, h_dry, o
     discharges of its own: those of the start of the step stand in).
 
     Returns the largest signal rate (26) of the characteristic ghost states,
-    ``(|u_n| + c) a_n + (|u_t| + c) a_t`` with ``ax = 1/dx`` and ``ay = 1/dy``
-    (0 along a direction of a single cell), as ``load_tile`` takes it for a
-    cell: a step must resolve the waves a ghost sends in (a stage far above
+    ``(|u_n| + c) a_n`` and ``(|u_t| + c) a_t`` combined by the weight
+    ``cross`` of ``timestep.COURANT_RULES``, with ``ax = 1/dx`` and ``ay =
+    1/dy`` (0 along a direction of a single cell), as ``load_tile`` takes it
+    for a cell: a step must resolve the waves a ghost sends in (a stage far above
     the terrain sends in fast ones).
 
     Open sides get the free-outfall ghosts of the module docstring.
@@ -477,7 +480,7 @@ def apply_imposed_ghosts(h, hu, hv, b, closed, edge, edge_q, edge_h, g, h_dry, o
                 )
                 c_g = math.sqrt(g * hg)
                 a_n, a_t = (ax, ay) if x_side else (ay, ax)
-                rate = max(rate, (abs(ung) + c_g) * a_n + (abs(utg) + c_g) * a_t)
+                rate = max(rate, combined_rate((abs(ung) + c_g) * a_n, (abs(utg) + c_g) * a_t, cross))
                 h[jg, ig] = hg
                 if x_side:
                     hu[jg, ig] = hg * sign * ung

@@ -70,6 +70,7 @@ from .specs import (
     segment_cells,
 )
 from .sph import lattice_weights
+from .timestep import courant_rule_weight
 
 __all__ = ["CHECKPOINT_VERSION", "CsphTvd", "SolverInternalError", "landing_step", "read_checkpoint_extra"]
 
@@ -182,6 +183,10 @@ class CsphTvd:
         construction: the attribute ``closed`` is a read-only copy.
     courant : float
         Courant number K of (26), 0 < K < 1.
+    courant_rule : {"sum", "max"}
+        How (26) combines a cell's x and y signal rates: their sum (the
+        default, positive without the positivity factors) or the faster one,
+        (26) as the paper writes it (``timestep``).
     limiter : {"minmod", "vanleer", "mc", "superbee"}
     riemann : {"hll", "hllc", "rusanov"}
     gravity : float
@@ -210,12 +215,12 @@ class CsphTvd:
     """
 
     def __init__(self, bed, dx, dy=None, *, depth=0.0, hu=0.0, hv=0.0, boundaries="wall",
-                 closed=None, courant=0.5, limiter="minmod", riemann="hll", gravity=9.81,
+                 closed=None, courant=0.5, courant_rule="sum", limiter="minmod", riemann="hll", gravity=9.81,
                  manning_n=None, chezy=None, coriolis=None, wind=None, viscosity=0.0,
                  dry_depth=1e-6, **unknown):
         if unknown:
             raise ValueError(f"unknown option(s) {sorted(unknown)}; CsphTvd takes depth, hu, hv, "
-                             "boundaries, closed, courant, limiter, riemann, gravity, manning_n, "
+                             "boundaries, closed, courant, courant_rule, limiter, riemann, gravity, manning_n, "
                              "chezy, coriolis, wind, viscosity, dry_depth")
         bed = np.asarray(bed, dtype=float)
         if bed.ndim == 1:
@@ -236,6 +241,8 @@ class CsphTvd:
         if not 0.0 < courant < 1.0:
             raise ValueError(f"courant: the Courant number K must satisfy 0 < K < 1, got {courant}")
         self.courant = courant
+        self._courant_cross = courant_rule_weight(courant_rule)
+        self.courant_rule = courant_rule
         if limiter not in LIMITERS:
             raise ValueError(f"limiter: unknown limiter {limiter!r}; expected one of {sorted(LIMITERS)}")
         if riemann not in RIEMANN_SOLVERS:
@@ -640,7 +647,7 @@ class CsphTvd:
         self._book_external_edits()
         stages.load_tile(self.depth, self.hu, self.hv, self.bed, self._closed_u8, self.dx, self.dy,
                          self.gravity, self.dry_depth, self._h0, self._hu0, self._hv0, self._bp,
-                         self._u0, self._v0, self._bad, self._row_rate)
+                         self._u0, self._v0, self._bad, self._row_rate, self._courant_cross)
         if self._any_tile(self._bad.any()):
             self._report_bad_state()
         fill_bed_ghosts(self._bp, self._closed_u8, self._h0, self._edge)
@@ -660,7 +667,8 @@ class CsphTvd:
         if self._imposed_sides():
             self._ghost_rate = apply_imposed_ghosts(
                 self._h0, self._hu0, self._hv0, self._bp, self._closed_u8, self._edge,
-                self._edge_q, self._edge_h, self.gravity, self.dry_depth, False, True, *self._rate_axes)
+                self._edge_q, self._edge_h, self.gravity, self.dry_depth, False, True, *self._rate_axes,
+                self._courant_cross)
             # ... except where ghost states are imposed: recomputed there
             halo_velocity(self._h0, self._hu0, self._hv0, self.dry_depth, self._u0, self._v0)
         self._exchange(self._bp, self._h0, self._hu0, self._hv0, self._u0, self._v0)
@@ -859,7 +867,7 @@ class CsphTvd:
         if self._open_sides():
             apply_imposed_ghosts(h, hu, hv, self._bp, self._closed_u8, self._edge,
                                  self._edge_q, self._edge_h, self.gravity, self.dry_depth, True,
-                                 momentum, *self._rate_axes)
+                                 momentum, *self._rate_axes, self._courant_cross)
             self._exchange(*((h, hu, hv) if momentum else (h,)))
 
     def _fill_theta_halo(self):
@@ -916,7 +924,8 @@ class CsphTvd:
             return None
         shape = fields[0].shape
         meta = dict(format=CHECKPOINT_FORMAT, version=CHECKPOINT_VERSION, shape=list(shape),
-                    dx=self.dx, dy=self.dy, courant=self.courant, limiter=self.limiter,
+                    dx=self.dx, dy=self.dy, courant=self.courant, courant_rule=self.courant_rule,
+                    limiter=self.limiter,
                     riemann=self.riemann, gravity=self.gravity, coriolis=self.coriolis,
                     viscosity=self.viscosity, dry_depth=self.dry_depth,
                     friction=_FRICTION_NAMES[self._fric_kind],
@@ -976,7 +985,9 @@ class CsphTvd:
             hv=fields["hv"], closed=fields["closed"],
             boundaries=dict(_boundary_specs(arrays["boundary_kinds"], arrays["boundary_q"],
                                             arrays["boundary_h"]), segments=meta.get("segments", [])),
-            courant=meta["courant"], limiter=meta["limiter"], riemann=meta["riemann"],
+            # a checkpoint written before the option had the default rule
+            courant=meta["courant"], courant_rule=meta.get("courant_rule", "sum"), limiter=meta["limiter"],
+            riemann=meta["riemann"],
             gravity=meta["gravity"], coriolis=meta["coriolis"], viscosity=meta["viscosity"],
             dry_depth=meta["dry_depth"],
             manning_n=fields["manning_n"] if friction == "manning" else None,

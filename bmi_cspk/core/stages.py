@@ -24,6 +24,7 @@ from .fluxes import face_fluxes  # noqa: F401  (stage 2, re-exported for the sol
 from .forces import apply_forces, inverse_depth, velocity
 from .limiters import minmod
 from .sph import REAL, WALL, WATERFALL, classify_neighbour, kernel_gradient_factor, sill, sill_rule, smooth_bed_rule
+from .timestep import combined_rate
 
 # Largest particle displacement, as a fraction of the cell: the time step (26)
 # keeps |displacement| <= K h / 4, this only guards against a force spike.
@@ -44,7 +45,7 @@ HELPER = {"cache": True, "error_model": "numpy", "forceinline": True}
 
 @njit(**KERNEL)
 def load_tile(depth, hu, hv, bed, closed, dx, dy, g, h_dry, h0, hu0, hv0, bp, u0, v0, bad,
-              row_rate):
+              row_rate, cross):
     """Copy the state into the physical part of the tiles with its velocity
     ``U^n`` (``u0, v0``, read by both sub-steps), check it, and take the
     largest signal rate of each row.
@@ -55,9 +56,11 @@ def load_tile(depth, hu, hv, bed, closed, dx, dy, g, h_dry, h0, hu0, hv0, bp, u0
     a finite bed (they are never read as water).
 
     ``row_rate[j]`` is the largest ``1 / tau`` allowed by (26) over the wet
-    cells of row j. (26) is generalised to 2-D by summing the directions, as
-    positivity of the 2-D update requires: ``tau <= K / max(2 (|u|/dx +
-    |v|/dy), (|u|+c)/dx + (|v|+c)/dy)``. A direction with a single cell
+    cells of row j, its directions combined by the weight ``cross`` of
+    ``timestep.COURANT_RULES``: summed (``cross = 1``, the default rule), as
+    positivity of the 2-D update without the positivity factors requires,
+    ``tau <= K / max(2 (|u|/dx + |v|/dy), (|u|+c)/dx + (|v|+c)/dy)``, or the
+    faster direction alone (``cross = 0``). A direction with a single cell
     contributes nothing (``ny = 1`` is a 1-D channel).
     """
     ny, nx = depth.shape
@@ -80,11 +83,11 @@ def load_tile(depth, hu, hv, bed, closed, dx, dy, g, h_dry, h0, hu0, hv0, bp, u0
             u0[jj, ii] = 0.0 if cl else velocity(h, hu[j, i], h_dry)
             v0[jj, ii] = 0.0 if cl else velocity(h, hv[j, i], h_dry)
         bad[j] = nbad
-        row_rate[j] = _row_signal_rate(j, h0, u0, v0, closed, ax, ay, g, h_dry)
+        row_rate[j] = _row_signal_rate(j, h0, u0, v0, closed, ax, ay, g, h_dry, cross)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"nnan", "nsz", "reassoc"})
-def _row_signal_rate(j, h0, u0, v0, closed, ax, ay, g, h_dry):
+def _row_signal_rate(j, h0, u0, v0, closed, ax, ay, g, h_dry, cross):
     """Largest ``1 / tau`` of (26) over the wet cells of row j (see
     ``load_tile``). Its own loop, taken in any order: a maximum is exact in any
     order, and an ordered one would keep the load from vectorising. (``nnan``:
@@ -99,8 +102,8 @@ def _row_signal_rate(j, h0, u0, v0, closed, ax, ay, g, h_dry):
         v = abs(v0[jj, ii])
         c = math.sqrt(g * h)
         wet = (h >= h_dry) & (closed[jj, ii] == 0)
-        r = max(r, 2.0 * (u * ax + v * ay) if wet else 0.0,
-                (u + c) * ax + (v + c) * ay if wet else 0.0)
+        r = max(r, 2.0 * combined_rate(u * ax, v * ay, cross) if wet else 0.0,
+                combined_rate((u + c) * ax, (v + c) * ay, cross) if wet else 0.0)
     return r
 
 

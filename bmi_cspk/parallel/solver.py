@@ -209,7 +209,8 @@ class DistributedCsphTvd(CsphTvd):
             args = s.bed, s.dx, s.dy
             options = dict(
                 depth=s.depth, hu=s.hu, hv=s.hv, boundaries=s.boundaries, closed=s.closed,
-                courant=s.courant, limiter=s.limiter, riemann=s.riemann, gravity=s.gravity,
+                courant=s.courant, courant_rule=s.courant_rule, limiter=s.limiter, riemann=s.riemann,
+                gravity=s.gravity,
                 manning_n=s.manning_n if s._fric_kind == FRICTION_MANNING else None,
                 chezy=s.chezy, coriolis=s.coriolis, viscosity=s.viscosity, dry_depth=s.dry_depth,
             )
