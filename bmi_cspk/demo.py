@@ -37,7 +37,7 @@ from bmi_cspk.io import write_geotiff
 from bmi_cspk.run import RunSummary, Simulation, run_config
 from bmi_cspk.synthetic import PAPER_DAM_HEIGHT, circular_dam, floodplain_dem
 
-__all__ = ["DemoCase", "DemoResult", "FULL", "QUICK", "run_demo"]
+__all__ = ["DemoCase", "DemoResult", "FULL", "QUICK", "case_state", "run_demo"]
 
 #: Dam centre as fractions of the domain's width (west to east) and height (south to north).
 DAM_CENTRE = (0.3, 0.5)
@@ -77,14 +77,19 @@ class DemoResult:
     figures: list[Path] = field(default_factory=list)
 
 
-def write_case(directory: Path, case: DemoCase) -> Path:
-    """Write the case's DEM, initial depth and config into ``directory``;
-    returns the config's path."""
+def case_state(case: DemoCase):
+    """The case's relief and initial depth: ``(dem, depth, dam centre (x, y))``."""
     dem = floodplain_dem(case.nx, case.ny, case.dx)
     width, height = case.nx * case.dx, case.ny * case.dx
     centre = (dem.x0 - 0.5 * dem.dx + DAM_CENTRE[0] * width,
               dem.y0 - 0.5 * dem.dy + DAM_CENTRE[1] * height)
-    depth = circular_dam(dem, centre, case.dam_radius)
+    return dem, circular_dam(dem, centre, case.dam_radius), centre
+
+
+def write_case(directory: Path, case: DemoCase) -> Path:
+    """Write the case's DEM, initial depth and config into ``directory``;
+    returns the config's path."""
+    dem, depth, centre = case_state(case)
     write_geotiff(directory / "demo_dem.tif", dem.elevation, dem, description="bed elevation [m]")
     write_geotiff(directory / "demo_initial_depth.tif", depth, dem,
                   description="initial water depth [m]")

@@ -93,22 +93,26 @@ The paper used minmod and HLL, the solver's defaults, with the Courant number
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cache
+from pathlib import Path
 
 import numpy as np
 
 from . import analytic
-from .core.solver import CsphTvd
+from .core.solver import CsphTvd, SolverInternalError
 
 __all__ = [
     "DAM_BREAK_TIME",
     "LENGTH",
     "Result",
     "circular_dam_case",
+    "courant_study",
     "dam_break_case",
     "dam_break_order",
     "dam_break_profile",
+    "format_courant_study",
     "format_table",
     "kinematic_plane_case",
     "paraboloid_case",
@@ -127,6 +131,7 @@ __all__ = [
     "thacker_case",
     "thacker_order",
     "thacker_period",
+    "time_step",
     "transcritical_case",
 ]
 
@@ -234,6 +239,32 @@ def _result(case, quantity, nx, time, value, paper, kind, *, bar=None, note="", 
 
 
 # ------------------------------------------------------------------ helpers
+#: The time step of every solver the cases build: the Courant number K and the
+#: rule of (26) (:func:`time_step` changes them for :func:`courant_study`).
+_TIME_STEP = {"courant": 0.5, "courant_rule": "sum"}
+
+
+def _clear_runs():
+    for value in tuple(globals().values()):
+        if callable(getattr(value, "cache_clear", None)):
+            value.cache_clear()
+
+
+@contextmanager
+def time_step(courant=0.5, courant_rule="sum"):
+    """Inside the block every case runs at Courant number ``courant`` under
+    ``courant_rule`` (checked by the solver). The run caches are emptied on
+    entry and on exit, so runs at another step never mix with the default's."""
+    previous = dict(_TIME_STEP)
+    _clear_runs()
+    _TIME_STEP.update(courant=courant, courant_rule=courant_rule)
+    try:
+        yield
+    finally:
+        _TIME_STEP.update(previous)
+        _clear_runs()
+
+
 def _centres(nx, length=LENGTH):
     dx = length / nx
     return dx, (np.arange(nx) + 0.5) * dx
@@ -244,7 +275,7 @@ def _channel(bed, dx, depth, hu=0.0, west="open", east="open"):
     def row(a):
         return np.asarray(a, dtype=float).reshape(1, -1) if np.ndim(a) else a
     return CsphTvd(row(bed), dx, depth=row(depth), hu=row(hu),
-                   boundaries={"west": west, "east": east, "south": "wall", "north": "wall"})
+                   boundaries={"west": west, "east": east, "south": "wall", "north": "wall"}, **_TIME_STEP)
 
 
 def _frozen(*arrays):
@@ -342,7 +373,6 @@ def dam_break_order(h_left=20.0, h_right=10.0, nxs=(100, 500), t=DAM_BREAK_TIME)
 
 
 # -------------------------------------------------------------------- Test 2
-@cache
 @cache
 def _ritter_run(h_left, nx, times):
     dx, x = _centres(nx)
@@ -478,7 +508,7 @@ def _paraboloid_run(n):
     bed = analytic.thacker_bed(x, PARABOLOID_A, PARABOLOID_H0, y=y)
     rs = math.sqrt(PARABOLOID_A * PARABOLOID_R0)
     h, u, v, _ = analytic.thacker_radial_2d(x, y, 0.0, PARABOLOID_A, PARABOLOID_H0, rs, g=G)
-    s = CsphTvd(bed, dx, depth=h, hu=h * u, hv=h * v, boundaries="wall")
+    s = CsphTvd(bed, dx, depth=h, hu=h * u, hv=h * v, boundaries="wall", **_TIME_STEP)
     depths = {}
     for p in PARABOLOID_PERIODS:
         s.run_until(p * _paraboloid_period())
@@ -827,26 +857,43 @@ def transcritical_case(jump=False, nx=500, t_max=None):
 
 
 # -------------------------------------------------------------------- Test 5
-@cache
-def _circular_dam_run(nx, ny, t_end, radius, seed, sample_every):
+def _circular_dam_solver(nx, ny, radius, seed):
     from .synthetic import circular_dam, floodplain_dem
 
     dem = floodplain_dem(nx=nx, ny=ny, dx=50.0, seed=seed)
     depth = circular_dam(dem, (float(dem.x.mean()), float(dem.y.mean())), radius)
-    bed = np.asarray(dem.elevation, dtype=float)
-    s = CsphTvd(bed, dem.dx, depth=depth, boundaries="wall")
+    return CsphTvd(np.asarray(dem.elevation, dtype=float), dem.dx, depth=depth, boundaries="wall",
+                   **_TIME_STEP)
+
+
+def _checked_run(s, t_end, every):
+    """Run ``s`` to ``t_end``, checking the state every ``every`` seconds:
+    ``(non-finite values, most negative depth, largest relative volume drift,
+    largest speed, bound 2 sqrt(g (eta_max - b_min)))`` over the checks, the
+    bound over the active cells at the start (the front of a dam break onto a
+    dry bed: no water outruns it); the drift is ``None`` for a run that starts dry."""
+    active = ~s.closed
+    bound = 2.0 * math.sqrt(G * (float((s.bed + s.depth)[active].max()) - float(s.bed[active].min())))
     v0 = s.volume()
-    bound = 2.0 * math.sqrt(G * (float((bed + depth).max()) - float(bed.min())))
-    drift = speed = negative = 0.0
+    drift = 0.0 if v0 > 0.0 else None
+    speed = negative = 0.0
     bad = 0
     while s.time < t_end:
-        s.run_until(min(s.time + sample_every, t_end))
+        s.run_until(min(s.time + every, t_end))
         bad += int((~np.isfinite(s.depth)).sum() + (~np.isfinite(s.hu)).sum()
                    + (~np.isfinite(s.hv)).sum())
         negative = max(negative, float(-s.depth.min()))
-        drift = max(drift, abs(s.volume() - v0) / v0)
+        if drift is not None:
+            drift = max(drift, abs(s.volume() - v0) / v0)
         u, v = s.velocity()
-        speed = max(speed, float(np.hypot(u, v).max()))
+        speed = max(speed, float(np.hypot(u, v)[active].max()))
+    return bad, negative, drift, speed, bound
+
+
+@cache
+def _circular_dam_run(nx, ny, t_end, radius, seed, sample_every):
+    s = _circular_dam_solver(nx, ny, radius, seed)
+    bad, negative, drift, speed, bound = _checked_run(s, t_end, sample_every)
     return s.time, drift, negative, bad, speed, bound, _frozen(s.depth)[0]
 
 
@@ -943,7 +990,7 @@ def _kinematic_plane_run(nx, slope, rain, length, n):
     t_r = KINEMATIC_RAIN_STOP * t_e
     ends = t_e * np.arange(samples + 1) / KINEMATIC_SAMPLES_PER_TE
     s = CsphTvd(slope * (length - x), dx, manning_n=n,
-                boundaries={"west": "wall", "east": "open", "south": "wall", "north": "wall"})
+                boundaries={"west": "wall", "east": "open", "south": "wall", "north": "wall"}, **_TIME_STEP)
     s.source[...] = rain
     outflow = np.zeros(samples + 1)  # cumulative, per unit width [m^2]
     for k in range(1, samples + 1):
@@ -1088,4 +1135,130 @@ def format_table(results):
         quantity = r.quantity.replace("|", "\\|")
         lines.append(f"| {r.case} | {quantity} | {r.nx} | {r.time:.0f} | "
                      f"{_fmt(r.value, r.kind)} | {_fmt(r.paper, r.kind)} | {bar} | {verdict} |")
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------ Courant study
+#: ``(courant_rule, K)`` pairs of :func:`courant_study` (README, "The time step").
+COURANT_SETTINGS = (("sum", 0.5), ("sum", 0.55), ("sum", 0.6), ("sum", 0.9),
+                    ("max", 0.5), ("max", 0.55), ("max", 0.6), ("max", 0.7))
+#: Rain [m/s] and release depth above the highest bed of the disc [m] of the DEM cases.
+STUDY_RAIN, STUDY_RELEASE = 50e-3 / 3600.0, 3.0
+
+
+def _study_verification():
+    """``(name, run, which record)`` of the verification cases in the study."""
+    def at(text, period=None):
+        return lambda r: text in r.quantity and (period is None or r.time == period * thacker_period())
+    return (
+        ("Test 1 20/10, Nx = 500, x = 6.4 km", lambda: dam_break_case(20.0, 10.0, 500), at("6.4 km")),
+        ("Test 1 10/0.1, Nx = 500, x = 13 km", lambda: dam_break_case(10.0, 0.1, 500), at("13 km")),
+        ("Test 2 Ritter, Nx = 500, 180 s", lambda: ritter_case(500, (180.0,)), at("12.5 km")),
+        ("Test 3 Thacker, Nx = 100, T, inner 90 %", lambda: thacker_case(100), at("inner", 1.0)),
+        ("Test 4 step, Fr = 2, Nx = 100", lambda: steady_case("step", 2.0, 100), at("relative depth")),
+        ("Test 4 triangle, Fr = 0.1, Nx = 100", lambda: steady_case("triangle", 0.1, 100),
+         at("relative depth")),
+        ("2-D paraboloid, N = 100, T", lambda: paraboloid_case(100), at("t = 1 T")),
+        ("2-D paraboloid, N = 100, 3 T", lambda: paraboloid_case(100), at("t = 3 T")),
+    )
+
+
+def _study_terrain(data_dir):
+    """``(name, solver builder, end time, check interval)`` of the 2-D runs on
+    relief: Test 5, the ``cspk demo`` case (first 300 s) and, when
+    ``data_dir`` holds them, the two real DEMs under rain and a release."""
+    from .demo import FULL, case_state
+    from .io import read_dem
+
+    def demo():
+        dem, depth, _ = case_state(FULL)
+        return CsphTvd(dem.elevation, dem.dx, depth=depth, boundaries="open", manning_n=FULL.manning_n,
+                       **_TIME_STEP)
+
+    def on_dem(path, release):
+        dem = read_dem(path)
+        closed = np.asarray(dem.closed)
+        bed = np.where(closed, np.nan, np.asarray(dem.elevation, dtype=float))
+        depth = np.zeros(bed.shape)
+        if release:
+            # a column over a disc around the centre of the highest quarter of the cells
+            ny, nx = bed.shape
+            j, i = np.mgrid[0:ny, 0:nx]
+            high = ~closed & (bed >= np.nanpercentile(bed, 75.0))
+            j0, i0 = int(j[high].mean()), int(i[high].mean())
+            disc = ~closed & ((j - j0) ** 2 + (i - i0) ** 2 <= (0.15 * min(nx, ny)) ** 2)
+            depth[disc] = float(bed[disc].max()) + STUDY_RELEASE - bed[disc]
+        s = CsphTvd(bed, dem.dx, dem.dy, depth=depth, closed=closed, boundaries="open", manning_n=0.03,
+                    **_TIME_STEP)
+        if not release:
+            s.source[...] = STUDY_RAIN
+        return s
+
+    cases = [("Test 5 circular dam, 80 x 60", lambda: _circular_dam_solver(80, 60, 600.0, 2011), 900.0, 30.0),
+             ("cspk demo, 200 x 150, 300 s", demo, 300.0, 15.0)]
+    for name in ("hugo_site.asc", "west_bijou_gully.asc"):
+        path = None if data_dir is None else Path(data_dir) / name
+        if path is not None and path.is_file():
+            cases.append((f"{name}, rain 50 mm/h, 1800 s", lambda p=path: on_dem(p, False), 1800.0, 30.0))
+            cases.append((f"{name}, 3 m release, 600 s", lambda p=path: on_dem(p, True), 600.0, 30.0))
+    return cases
+
+
+def courant_study(settings=COURANT_SETTINGS, data_dir=None):
+    """The cases at each ``(courant_rule, K)`` of ``settings``: a list of dicts
+    with ``rule, courant, case, value, steps, failed``.
+
+    Verification cases: ``value`` is the record of :func:`run_all` named in
+    ``_study_verification`` (a relative error). Runs on relief: ``value`` is
+    the largest speed over ``2 sqrt(g (eta_max - b_min))`` (checked every
+    ``interval``), and ``failed`` says what broke: an internal solver failure,
+    a non-finite or negative depth, or a volume closure above 1e-12.
+    ``data_dir`` is where ``hugo_site.asc`` and ``west_bijou_gully.asc`` lie
+    (``../shared/data``); the DEM cases are left out without it.
+    """
+    rows = []
+    for rule, courant in settings:
+        with time_step(courant, rule):
+            for name, run, pick in _study_verification():
+                row = dict(rule=rule, courant=courant, case=name, value=None, steps=None, failed=None)
+                try:
+                    row["value"] = next(r.value for r in run() if pick(r))
+                except SolverInternalError as error:
+                    row["failed"] = str(error)
+                rows.append(row)
+            for name, build, t_end, every in _study_terrain(data_dir):
+                row = dict(rule=rule, courant=courant, case=name, value=None, steps=None, failed=None)
+                s = build()
+                try:
+                    bad, negative, _, speed, bound = _checked_run(s, t_end, every)
+                except SolverInternalError as error:
+                    row["failed"] = str(error)
+                else:
+                    closure = s.mass_balance["closure_error"]
+                    row.update(value=speed / bound, steps=s.n_steps)
+                    if bad or negative > 0.0 or closure > 1e-12:
+                        row["failed"] = f"{bad} non-finite, depth down to {-negative:g} m, closure {closure:.1e}"
+                rows.append(row)
+    return rows
+
+
+def format_courant_study(rows):
+    """:func:`courant_study`'s rows as a Markdown table, one line per case and
+    a column per setting: relative errors in per cent, speed ratios, steps."""
+    settings = list(dict.fromkeys((r["rule"], r["courant"]) for r in rows))
+    cases = list(dict.fromkeys(r["case"] for r in rows))
+    cell = {(r["rule"], r["courant"], r["case"]): r for r in rows}
+    lines = ["| case | " + " | ".join(f"{rule}, K = {k:g}" for rule, k in settings) + " |",
+             "|---" * (len(settings) + 1) + "|"]
+    for case in cases:
+        out = []
+        for rule, k in settings:
+            r = cell[rule, k, case]
+            if r["failed"]:
+                out.append("**fails**")
+            elif r["steps"] is None:
+                out.append(f"{100.0 * r['value']:.3g} %")
+            else:
+                out.append(f"{r['value']:.2f} ({r['steps']})")
+        lines.append(f"| {case} | " + " | ".join(out) + " |")
     return "\n".join(lines)
