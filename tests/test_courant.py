@@ -3,6 +3,7 @@ signal rates summed, the default, or the faster one alone) and the stability
 of the larger step the ``"max"`` rule takes (README, "The time step")."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -123,3 +124,31 @@ def test_verification_time_step_sets_every_run_and_never_mixes_them():
     assert verification.ritter_case(100, (180.0,))[0].value == default
     with pytest.raises(ValueError, match="courant_rule"), verification.time_step(0.5, "diagonal"):
         verification.ritter_case(100, (180.0,))
+
+
+def test_max_rule_paraboloid_error_is_the_default_rules():
+    """The 2-D paraboloid at K = 0.5: the larger step loses nothing (measured
+    0.95 / 2.48 % against 0.976 / 2.49 % at T / 3T; at K = 0.6 under ``"max"``
+    the 3T error is 2.95 %, at 0.7 5.0 %)."""
+    default = [r.value for r in verification.paraboloid_case(100)]
+    with verification.time_step(0.5, "max"):
+        larger = [r.value for r in verification.paraboloid_case(100)]
+    assert all(m <= 1.01 * s for m, s in zip(larger, default)), (larger, default)
+
+
+SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+
+
+@pytest.mark.skipif(not (SHARED_DATA / "west_bijou_gully.asc").is_file(), reason="needs ../shared/data")
+def test_max_rule_release_on_the_gully_dem_stays_below_the_speed_bound():
+    """A 3 m release on west_bijou_gully.asc (3 m cells, NODATA closed, open
+    sides) for 600 s, the study's case: no speed above the dam-break bound
+    (measured 0.24 of it; 4.2 under ``"max"`` at K = 0.9)."""
+    with verification.time_step(0.5, "max"):
+        name, build, t_end, every = next(case for case in verification._study_terrain(SHARED_DATA)
+                                         if case[0].startswith("west_bijou_gully.asc, 3 m release"))
+        s = build()
+        bad, negative, _, speed, bound = verification._checked_run(s, t_end, every)
+    assert (bad, negative) == (0, 0.0)
+    assert speed < bound
+    assert s.mass_balance["closure_error"] < 1e-13
