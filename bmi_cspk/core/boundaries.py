@@ -106,8 +106,15 @@ def edge_arrays(n_along):
     return np.zeros(shape, dtype=np.int64), np.zeros(shape), np.zeros(shape)
 
 
-@njit(cache=True)
-def _fill_x(a, edge, parity, j0, j1, west, east, mirrored_only=False):
+# The halo helpers called with constants (``G``, ``True``) and with variables
+# take one signature each: left to itself numba compiles one specialisation per
+# combination of literal arguments it is called with (12 of these four, 1-2 s
+# of a cold compile). Their arrays are the padded C tiles and edge arrays.
+_TILE, _MASK, _EDGE = "float64[:, ::1]", "uint8[:, ::1]", "int64[:, ::1]"
+
+
+@njit(f"void({_TILE}, {_EDGE}, float64, int64, int64, boolean, boolean, boolean)", cache=True)
+def _fill_x(a, edge, parity, j0, j1, west, east, mirrored_only):
     """The x halo of rows ``j0:j1`` by each row's kinds (the ``west`` and
     ``east`` ends as asked; ``mirrored_only``: only where a wall mirrors or a
     periodic side wraps, the other cells left as they are)."""
@@ -132,8 +139,8 @@ def _fill_x(a, edge, parity, j0, j1, west, east, mirrored_only=False):
                     a[j, i1 + 1 + k] = a[j, i1]
 
 
-@njit(cache=True)
-def _fill_y(a, edge, parity, keep_characteristic, mirrored_only=False):
+@njit(f"void({_TILE}, {_EDGE}, float64, boolean, boolean)", cache=True)
+def _fill_y(a, edge, parity, keep_characteristic, mirrored_only):
     """The y halo over the full padded width by each column's kinds
     (``keep_characteristic``: leave the characteristic cells as they are;
     ``mirrored_only``: every cell but those a wall mirrors or a periodic side
@@ -170,11 +177,11 @@ def fill_ghosts(a, edge, parity_x, parity_y):
     consistent.
     """
     nyp = a.shape[0]
-    _fill_x(a, edge, parity_x, G, nyp - G, True, True)
-    _fill_y(a, edge, parity_y, False)
+    _fill_x(a, edge, parity_x, G, nyp - G, True, True, False)
+    _fill_y(a, edge, parity_y, False, False)
 
 
-@njit(cache=True)
+@njit(f"float64({_TILE}, {_MASK}, int64, int64, int64, int64, int64, boolean)", cache=True)
 def _bed_step(b, closed, kind, j_edge, i_edge, j_inner, i_inner, dry):
     """The bed's fall from the inner cell to the edge cell, which the ghosts
     continue; none where either is closed (a closed cell's bed, a building or
@@ -186,7 +193,7 @@ def _bed_step(b, closed, kind, j_edge, i_edge, j_inner, i_inner, dry):
     return 0.0 if (shut or bank) else b[j_edge, i_edge] - b[j_inner, i_inner]
 
 
-@njit(cache=True)
+@njit(f"boolean({_TILE}, {_TILE}, {_EDGE}, int64, int64)", cache=True)
 def _edge_dry(b, h, edge, j, i):
     """Whether the cell ``(j, i)`` of a physical row, the edge cell of an open
     y side, holds no water: a physical cell by its depth; an x ghost beyond an
@@ -399,10 +406,10 @@ def apply_imposed_ghosts(h, hu, hv, b, closed, edge, edge_q, edge_h, g, h_dry, o
         if side == SOUTH and x_imposed:
             # the corners mirror/copy the x halo, which has just changed (but
             # a characteristic y side holds its halo through the stages)
-            _fill_y(h, edge, 1.0, open_only)
+            _fill_y(h, edge, 1.0, open_only, False)
             if momentum:
-                _fill_y(hu, edge, 1.0, open_only)
-                _fill_y(hv, edge, -1.0, open_only)
+                _fill_y(hu, edge, 1.0, open_only, False)
+                _fill_y(hv, edge, -1.0, open_only, False)
         x_side = side < 2
         sign = 1.0 if (side == WEST or side == SOUTH) else -1.0
         n_across = nxp - 2 * G if x_side else nyp - 2 * G
@@ -492,10 +499,10 @@ def apply_imposed_ghosts(h, hu, hv, b, closed, edge, edge_q, edge_h, g, h_dry, o
             # the x rule applied to it (a periodic x side wraps the imposed
             # state, as a tile cut would)
             r0 = 0 if side == SOUTH else nyp - G
-            _fill_x(h, edge, 1.0, r0, r0 + G, west_end, east_end)
+            _fill_x(h, edge, 1.0, r0, r0 + G, west_end, east_end, False)
             if momentum:
-                _fill_x(hu, edge, -1.0, r0, r0 + G, west_end, east_end)
-                _fill_x(hv, edge, 1.0, r0, r0 + G, west_end, east_end)
+                _fill_x(hu, edge, -1.0, r0, r0 + G, west_end, east_end, False)
+                _fill_x(hv, edge, 1.0, r0, r0 + G, west_end, east_end, False)
     return rate
 
 
