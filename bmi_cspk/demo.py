@@ -23,21 +23,34 @@ CSV) and draws three figures:
 
 ``quick=True`` runs a 64 x 48 grid of 156.25 m cells (the same 10 x 7.5 km
 floodplain) for 60 s instead of 300 s, for tests and a first look.
+
+Before the run :func:`compile_kernels` compiles the numba kernels the run
+steps with (or loads them from numba's cache), on a grid of a few cells with
+the case's options. The first run on a machine compiles them, which takes
+tens of seconds; when that wait passes ``COMPILE_NOTICE_S`` the demo says so
+on the ``bmi_cspk`` logger, and how long it took once they are ready. Loading
+them from the cache takes a fraction of a second and says nothing.
 """
 
 from __future__ import annotations
 
+import logging
 import math
+import threading
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from bmi_cspk.core import CsphTvd, stages
 from bmi_cspk.io import write_geotiff
 from bmi_cspk.run import RunSummary, Simulation, run_config
 from bmi_cspk.synthetic import PAPER_DAM_HEIGHT, circular_dam, floodplain_dem
 
-__all__ = ["DemoCase", "DemoResult", "FULL", "QUICK", "run_demo"]
+__all__ = ["DemoCase", "DemoResult", "FULL", "QUICK", "compile_kernels", "run_demo"]
+
+logger = logging.getLogger("bmi_cspk")
 
 #: Dam centre as fractions of the domain's width (west to east) and height (south to north).
 DAM_CENTRE = (0.3, 0.5)
@@ -45,6 +58,11 @@ DAM_CENTRE = (0.3, 0.5)
 _SHOW_DEPTH = 0.05
 _ARROW_DEPTH = 0.1
 _ARROWS_ACROSS = 16
+#: The demo's sides (its config's ``boundaries``): water leaves through them.
+BOUNDARIES = "open"
+#: A wait for the kernels longer than this [s] is a compile, and the demo says
+#: so: loading all of them from numba's cache takes well under a second.
+COMPILE_NOTICE_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -97,7 +115,7 @@ def write_case(directory: Path, case: DemoCase) -> Path:
         f"# Edit and re-run with: cspk run {config.name}\n"
         f"dem: demo_dem.tif\n"
         f"initial: {{depth: demo_initial_depth.tif}}\n"
-        f"boundaries: open\n"
+        f"boundaries: {BOUNDARIES}\n"
         f"manning_n: {case.manning_n:g}\n"
         f"end_time: {case.end_time:g}\n"
         f"output: {{path: demo.nc, interval: {case.interval:g}}}\n",
@@ -111,6 +129,7 @@ def run_demo(directory: str | Path = "cspk_demo", *, quick: bool = False,
     case = QUICK if quick else FULL
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
+    compile_kernels(case)
     config = write_case(directory, case)
     snapshots = {}
 
@@ -123,6 +142,49 @@ def run_demo(directory: str | Path = "cspk_demo", *, quick: bool = False,
     result = DemoResult(summary, simulation, snapshots)
     result.figures = _figures(result, case, directory)
     return result
+
+
+def compile_kernels(case: DemoCase) -> float:
+    """Compile, or load from numba's cache, the kernels a run of ``case``
+    steps with: one step of a 4 x 4 grid with the case's options (the kernels
+    are compiled for the arrays' types, not their sizes). Returns the seconds
+    it took.
+
+    A wait longer than ``COMPILE_NOTICE_S`` is the first run's compile: a
+    line on the ``bmi_cspk`` logger says so while it lasts, where the
+    kernels are cached, and a second one how long it took.
+    """
+    shown = threading.Event()
+
+    def notice() -> None:
+        shown.set()
+        # (a dispatcher's stats name the folder of its cache files)
+        where = getattr(getattr(stages.lagrangian_corrector, "stats", None), "cache_path", None)
+        logger.info("compiling the numerical kernels (first run only: tens of seconds%s) ...",
+                    f"; cached in {where}" if where else "")
+
+    timer = threading.Timer(COMPILE_NOTICE_S, notice)
+    timer.daemon = True
+    start = time.perf_counter()
+    timer.start()
+    try:
+        _step_small_grid(case)
+    finally:
+        timer.cancel()
+        timer.join()
+    elapsed = time.perf_counter() - start
+    if shown.is_set():
+        logger.info("kernels compiled in %.1f s", elapsed)
+    return elapsed
+
+
+def _step_small_grid(case: DemoCase) -> None:
+    """One step of a 4 x 4 pool under the case's options, with water on the
+    move: every kernel the case's run calls runs once."""
+    depth = np.full((4, 4), 1.0)
+    depth[1:3, 1:3] = 2.0
+    CsphTvd(np.zeros((4, 4)), case.dx, depth=depth, boundaries=BOUNDARIES,
+            manning_n=case.manning_n).step()
 
 
 # ---------------------------------------------------------------------- figures
