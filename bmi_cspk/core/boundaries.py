@@ -109,7 +109,8 @@ def edge_arrays(n_along):
 # The halo helpers called with constants (``G``, ``True``) and with variables
 # take one signature each: left to itself numba compiles one specialisation per
 # combination of literal arguments it is called with (12 of these four, 1-2 s
-# of a cold compile). Their arrays are the padded C tiles and edge arrays.
+# of a cold compile). Their arrays are the padded C tiles and edge arrays. (A
+# signature compiles, or loads from the cache, when the module is imported.)
 _TILE, _MASK, _EDGE = "float64[:, ::1]", "uint8[:, ::1]", "int64[:, ::1]"
 
 
