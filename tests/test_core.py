@@ -564,3 +564,20 @@ def test_manning_friction_of_a_subnormal_film_is_finite():
     h = 1e-3
     from bmi_cspk.core.forces import cbrt_positive
     assert friction_coefficient(FRICTION_MANNING, 0.03, h, 1.0, 9.81) == 9.81 * 1.0 * 0.03**2 / (h * cbrt_positive(h))
+
+
+def test_a_channel_keeps_its_transverse_momentum_exactly_zero():
+    # One row between walls: the y component of (13) cancels mirror pair by
+    # mirror pair. Before, a 1e-22 seed in hv grew to NaN at t = 5912 s on Test
+    # 4's subcritical triangle at K = 0.6, where (26) has no y rate.
+    from bmi_cspk import analytic
+    from bmi_cspk import verification as v
+
+    dx, x = v._centres(100)
+    bed = v._steady_bed("triangle", x)
+    q = v.steady_discharge(0.1)
+    exact = analytic.steady_flow_over_bed(x, bed, q, v.STEADY_DEPTH, g=v.G, boundary="downstream")
+    with v.time_step(0.6, "sum"):
+        s = v._channel(bed, dx, exact, hu=q, west={"discharge": q}, east={"depth": v.STEADY_DEPTH})
+    s.run_until(7000.0)
+    assert np.isfinite(s.hu).all() and np.all(s.hv == 0.0)

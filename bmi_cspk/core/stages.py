@@ -202,14 +202,18 @@ def _block_gradient(x, y, bank, real):
     """The sum (13) over the 3x3 block from its eight neighbours' terms, in
     the order SW, S, SE, W, E, NW, N, NE (tuples of ``_static_term``'s or
     ``_moving_term``'s results), a dry bank's term the mirror of the real
-    particle's opposite it (``_bank_mirror``), summed in that order (a loop
-    over the block's rows). Returns ``(d eta / dx, d eta / dy)``."""
+    particle's opposite it (``_bank_mirror``). Each component adds the pairs
+    that mirror each other across its axis first (x: SW + SE, NW + NE, W + E;
+    y: SW + NW, SE + NE, S + N), so that a state symmetric about a cell gives
+    exactly zero there: in a channel (one row between walls) the y component
+    had a round-off seed otherwise, which (26), with no y rate in a channel,
+    let grow to NaN from K = 0.6. Returns ``(d eta / dx, d eta / dy)``."""
     x0, y0, x7, y7 = _bank_mirror(x[0], y[0], bank[0], real[0], x[7], y[7], bank[7], real[7])
     x1, y1, x6, y6 = _bank_mirror(x[1], y[1], bank[1], real[1], x[6], y[6], bank[6], real[6])
     x2, y2, x5, y5 = _bank_mirror(x[2], y[2], bank[2], real[2], x[5], y[5], bank[5], real[5])
     x3, y3, x4, y4 = _bank_mirror(x[3], y[3], bank[3], real[3], x[4], y[4], bank[4], real[4])
-    gx = ((((((x0 + x1) + x2) + x3) + x4) + x5) + x6) + x7
-    gy = ((((((y0 + y1) + y2) + y3) + y4) + y5) + y6) + y7
+    gx = (((x0 + x2) + (x5 + x7)) + (x3 + x4)) + (x1 + x6)
+    gy = (((y0 + y5) + (y2 + y7)) + (y1 + y6)) + (y3 + y4)
     return gx, gy
 
 
