@@ -166,6 +166,39 @@ def _finish_substep(t, tau, h_end, hu_ss, hv_ss, h, hu_n, hv_n, u_n, v_n, visc_x
 
 
 @njit(**HELPER)
+def _neighbour_class(h_k, b_k, closed_k, sill_k, db_k, eta_i, b_i):
+    """How particle i sees neighbour k of depth ``h_k`` on bed ``b_k`` (``sph``:
+    the paper's rule, films on smooth slopes with ``db_k`` the bed's minmod
+    step towards k, the diagonal sill ``sill_k``, ``-inf`` for a face
+    neighbour). Returns ``(eta_k, kind, cut, over, bank, real)``: k's surface,
+    its class, whether the sill cuts it off or the water spills over it,
+    whether it is a bank (a wall that is not a closed cell) and whether a real
+    particle."""
+    eta_k = h_k + b_k
+    kind = smooth_bed_rule(classify_neighbour(eta_i, b_i, eta_k, b_k, closed_k), eta_k, b_i, db_k)
+    cut, over = sill_rule(eta_i, b_i, eta_k, kind, sill_k)
+    bank = (kind == WALL) & (closed_k == 0) & ~cut
+    real = (kind == REAL) & ~over
+    return eta_k, kind, cut, over, bank, real
+
+
+@njit(**HELPER)
+def _block_bed(bp, closed, jj, ii, b_i):
+    """What the 3x3 block of cell ``(jj, ii)`` holds of the bed: the sills of
+    its diagonal neighbours SW, SE, NW, NE (the lower of the two face
+    neighbours they share with the cell, ``sph``) and the bed's minmod steps
+    along x and y (``sph.smooth_bed_rule``)."""
+    js, jn, iw, ie = jj - 1, jj + 1, ii - 1, ii + 1
+    sill_s = sill(bp[js, ii], closed[js, ii])
+    sill_n = sill(bp[jn, ii], closed[jn, ii])
+    sill_w = sill(bp[jj, iw], closed[jj, iw])
+    sill_e = sill(bp[jj, ie], closed[jj, ie])
+    dbx = minmod(bp[jj, ie] - b_i, b_i - bp[jj, iw])
+    dby = minmod(bp[jn, ii] - b_i, b_i - bp[js, ii])
+    return min(sill_w, sill_s), min(sill_e, sill_s), min(sill_w, sill_n), min(sill_e, sill_n), dbx, dby
+
+
+@njit(**HELPER)
 def _static_term(h_k, b_k, closed_k, sill_k, db_k, wx_k, wy_k, eta_i, b_i):
     """One neighbour's (x, y) term of the predictor's gradient (13) with the
     particles at the centres (weights ``wx_k, wy_k``): the surface difference
@@ -175,13 +208,9 @@ def _static_term(h_k, b_k, closed_k, sill_k, db_k, wx_k, wy_k, eta_i, b_i):
     see ``sph``). Returns ``(x, y, bank, real)``: the term and whether k is a
     bank (a wall that is not a closed cell) or a real particle, for
     ``_bank_mirror``."""
-    eta_k = h_k + b_k
-    kind = smooth_bed_rule(classify_neighbour(eta_i, b_i, eta_k, b_k, closed_k), eta_k, b_i, db_k)
-    cut, over = sill_rule(eta_i, b_i, eta_k, kind, sill_k)
+    eta_k, kind, cut, over, bank, real = _neighbour_class(h_k, b_k, closed_k, sill_k, db_k, eta_i, b_i)
     d = (sill_k - eta_i) if over else ((b_i - eta_i) if kind == WATERFALL else (eta_k - eta_i))
     wall = (kind == WALL) | cut
-    bank = (kind == WALL) & (closed_k == 0) & ~cut
-    real = (kind == REAL) & ~over
     return (0.0 if wall else d * wx_k), (0.0 if wall else d * wy_k), bank, real
 
 
@@ -252,35 +281,28 @@ def lagrangian_predictor(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
             h_half = h + half * sigma
             b_i = bp[jj, ii]
             eta_i = h + b_i
-            # the sills of the diagonal neighbours (``sph``)
-            sill_s = sill(bp[js, ii], closed[js, ii])
-            sill_n = sill(bp[jn, ii], closed[jn, ii])
-            sill_w = sill(bp[jj, iw], closed[jj, iw])
-            sill_e = sill(bp[jj, ie], closed[jj, ie])
-            # the bed's minmod steps along x and y (``sph.smooth_bed_rule``)
-            dbx = minmod(bp[jj, ie] - b_i, b_i - bp[jj, iw])
-            dby = minmod(bp[jn, ii] - b_i, b_i - bp[js, ii])
+            sill_sw, sill_se, sill_nw, sill_ne, dbx, dby = _block_bed(bp, closed, jj, ii, b_i)
             # The 3x3 block written out, so that the cell loop is innermost
-            # and vectorises (summed in the order of a loop over rows).
+            # and vectorises (summed by ``_block_gradient``).
             x0, y0, bank0, real0 = _static_term(h0[js, iw], bp[js, iw], closed[js, iw],
-                                                min(sill_w, sill_s), -dbx - dby, wx[0, 0], wy[0, 0],
+                                                sill_sw, -dbx - dby, wx[0, 0], wy[0, 0],
                                                 eta_i, b_i)
             x1, y1, bank1, real1 = _static_term(h0[js, ii], bp[js, ii], closed[js, ii], -math.inf,
                                                 -dby, wx[0, 1], wy[0, 1], eta_i, b_i)
             x2, y2, bank2, real2 = _static_term(h0[js, ie], bp[js, ie], closed[js, ie],
-                                                min(sill_e, sill_s), dbx - dby, wx[0, 2], wy[0, 2],
+                                                sill_se, dbx - dby, wx[0, 2], wy[0, 2],
                                                 eta_i, b_i)
             x3, y3, bank3, real3 = _static_term(h0[jj, iw], bp[jj, iw], closed[jj, iw], -math.inf,
                                                 -dbx, wx[1, 0], wy[1, 0], eta_i, b_i)
             x4, y4, bank4, real4 = _static_term(h0[jj, ie], bp[jj, ie], closed[jj, ie], -math.inf,
                                                 dbx, wx[1, 2], wy[1, 2], eta_i, b_i)
             x5, y5, bank5, real5 = _static_term(h0[jn, iw], bp[jn, iw], closed[jn, iw],
-                                                min(sill_w, sill_n), dby - dbx, wx[2, 0], wy[2, 0],
+                                                sill_nw, dby - dbx, wx[2, 0], wy[2, 0],
                                                 eta_i, b_i)
             x6, y6, bank6, real6 = _static_term(h0[jn, ii], bp[jn, ii], closed[jn, ii], -math.inf,
                                                 dby, wx[2, 1], wy[2, 1], eta_i, b_i)
             x7, y7, bank7, real7 = _static_term(h0[jn, ie], bp[jn, ie], closed[jn, ie],
-                                                min(sill_e, sill_n), dbx + dby, wx[2, 2], wy[2, 2],
+                                                sill_ne, dbx + dby, wx[2, 2], wy[2, 2],
                                                 eta_i, b_i)
             gx, gy = _block_gradient((x0, x1, x2, x3, x4, x5, x6, x7), (y0, y1, y2, y3, y4, y5, y6, y7),
                                      (bank0, bank1, bank2, bank3, bank4, bank5, bank6, bank7),
@@ -330,15 +352,11 @@ def _moving_term(h_k, b_k, closed_k, sill_k, db_k, f, rx, ry, wx_k, wy_k, eta_i,
     for a wall (``sill_k``: ``-inf`` for a face neighbour; ``db_k`` the bed's
     minmod step towards k; see ``sph``). Returns ``(x, y, bank, real)`` as
     ``_static_term``."""
-    eta_k = h_k + b_k
-    kind = smooth_bed_rule(classify_neighbour(eta_i, b_i, eta_k, b_k, closed_k), eta_k, b_i, db_k)
-    cut, over = sill_rule(eta_i, b_i, eta_k, kind, sill_k)
+    _, kind, cut, over, bank, real = _neighbour_class(h_k, b_k, closed_k, sill_k, db_k, eta_i, b_i)
     real_x = h_k * ((f * rx) * inv_mx) + (b_k - eta_i) * wx_k
     real_y = h_k * ((f * ry) * inv_my) + (b_k - eta_i) * wy_k
     fall = kind == WATERFALL
     spill = sill_k - eta_i
-    bank = (kind == WALL) & (closed_k == 0) & ~cut
-    real = (kind == REAL) & ~over
     return ((0.0 if cut else (spill * wx_k if over else (
                 real_x if kind == REAL else (-(h_half * wx_k) if fall else 0.0)))),
             (0.0 if cut else (spill * wy_k if over else (
@@ -452,18 +470,12 @@ def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
                 eta_i = h_half + b_i
                 dxi = dxp[jj, ii]
                 dyi = dyp[jj, ii]
-                sill_s = sill(bp[js, ii], closed[js, ii])
-                sill_n = sill(bp[jn, ii], closed[jn, ii])
-                sill_w = sill(bp[jj, iw], closed[jj, iw])
-                sill_e = sill(bp[jj, ie], closed[jj, ie])
-                # the bed's minmod steps along x and y (``sph.smooth_bed_rule``)
-                dbx = minmod(bp[jj, ie] - b_i, b_i - bp[jj, iw])
-                dby = minmod(bp[jn, ii] - b_i, b_i - bp[js, ii])
+                sill_sw, sill_se, sill_nw, sill_ne, dbx, dby = _block_bed(bp, closed, jj, ii, b_i)
                 # The 3x3 block written out, so that the cell loop is innermost
-                # and vectorises (summed in the order of a loop over rows);
+                # and vectorises (summed by ``_block_gradient``);
                 # r_i - r_k = (r0_i - r0_k) + (d_i - d_k).
                 x0, y0, bank0, real0 = _moving_term(hp[js, iw], bp[js, iw], closed[js, iw],
-                                                    min(sill_w, sill_s), -dbx - dby,
+                                                    sill_sw, -dbx - dby,
                                                     pair_ne[b, down, iw], dx + (dxi - dxp[js, iw]),
                                                     dy + (dyi - dyp[js, iw]), wx[0, 0], wy[0, 0],
                                                     eta_i, b_i, h_half, inv_mx, inv_my)
@@ -473,7 +485,7 @@ def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
                                                     wx[0, 1], wy[0, 1], eta_i, b_i, h_half, inv_mx,
                                                     inv_my)
                 x2, y2, bank2, real2 = _moving_term(hp[js, ie], bp[js, ie], closed[js, ie],
-                                                    min(sill_e, sill_s), dbx - dby,
+                                                    sill_se, dbx - dby,
                                                     pair_nw[b, down, ie], -dx + (dxi - dxp[js, ie]),
                                                     dy + (dyi - dyp[js, ie]), wx[0, 2], wy[0, 2],
                                                     eta_i, b_i, h_half, inv_mx, inv_my)
@@ -488,7 +500,7 @@ def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
                                                     wx[1, 2], wy[1, 2], eta_i, b_i, h_half, inv_mx,
                                                     inv_my)
                 x5, y5, bank5, real5 = _moving_term(hp[jn, iw], bp[jn, iw], closed[jn, iw],
-                                                    min(sill_w, sill_n), dby - dbx,
+                                                    sill_nw, dby - dbx,
                                                     pair_nw[b, up, ii], dx + (dxi - dxp[jn, iw]),
                                                     -dy + (dyi - dyp[jn, iw]), wx[2, 0], wy[2, 0],
                                                     eta_i, b_i, h_half, inv_mx, inv_my)
@@ -498,7 +510,7 @@ def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
                                                     wx[2, 1], wy[2, 1], eta_i, b_i, h_half, inv_mx,
                                                     inv_my)
                 x7, y7, bank7, real7 = _moving_term(hp[jn, ie], bp[jn, ie], closed[jn, ie],
-                                                    min(sill_e, sill_n), dbx + dby,
+                                                    sill_ne, dbx + dby,
                                                     pair_ne[b, up, ii], -dx + (dxi - dxp[jn, ie]),
                                                     -dy + (dyi - dyp[jn, ie]), wx[2, 2], wy[2, 2],
                                                     eta_i, b_i, h_half, inv_mx, inv_my)
