@@ -340,7 +340,50 @@ class _Records:
 
 
 # ------------------------------------------------------------------- gauges
-class Gauges:
+class _Series:
+    """What gauges and discharge lines share: named series of ``FIELDS``
+    recorded on a schedule (``_schedule``, ``_records``), read back by field
+    and written as CSV with a ``LABEL`` column. Subclasses set ``names``,
+    ``_schedule`` and ``_records``."""
+
+    FIELDS: tuple[str, ...] = ()
+    LABEL = ""
+
+    @property
+    def interval(self) -> float | None:
+        return self._schedule.interval
+
+    def next_time(self, t: float) -> float:
+        """The next record time after ``t``: a driver caps its steps there."""
+        return self._schedule.next_time(t)
+
+    def state(self, prefix: str = "") -> dict[str, np.ndarray]:
+        """The records so far and the schedule, as arrays named with ``prefix``:
+        what :meth:`restore` needs to go on as if never stopped (a restart file's extras)."""
+        return {**self._records.state(prefix), f"{prefix}last": np.array(self._schedule.last)}
+
+    def restore(self, state, prefix: str = "") -> None:
+        """Go on from a :meth:`state` of series with the same points or lines."""
+        self._records.restore(state, prefix)
+        self._schedule.last = float(state[f"{prefix}last"])
+
+    @property
+    def times(self) -> np.ndarray:
+        """Record times [s], shape (records,)."""
+        return self._records.times
+
+    def __getitem__(self, field: str) -> np.ndarray:
+        """One field's records, shape (records, series)."""
+        if field not in self.FIELDS:
+            raise KeyError(f"unknown {self.LABEL} field {field!r}; expected one of {list(self.FIELDS)}")
+        return self._records[field]
+
+    def to_csv(self, path) -> Path:
+        """Write ``time``, the series' name and each of ``FIELDS``, one row per record and series."""
+        return _write_csv(path, self.LABEL, self.names, self.times, {f: self[f] for f in self.FIELDS})
+
+
+class Gauges(_Series):
     """Depth, stage, u and v at named points.
 
     Parameters
@@ -359,6 +402,7 @@ class Gauges:
     """
 
     FIELDS = ("depth", "stage", "u", "v")
+    LABEL = "gauge"
 
     def __init__(self, points, grid, *, method: str = "cell", interval: float | None = None):
         rows = _points(points)
@@ -374,14 +418,6 @@ class Gauges:
         self._records = _Records(self.FIELDS, len(self.names))
         self._velocity = None
         self._checked = None
-
-    @property
-    def interval(self) -> float | None:
-        return self._schedule.interval
-
-    def next_time(self, t: float) -> float:
-        """The next record time after ``t``: a driver caps its steps there."""
-        return self._schedule.next_time(t)
 
     def _check(self, solver) -> None:
         # once per solver: its grid and closed cells must be the ones the stencils were built on
@@ -415,31 +451,6 @@ class Gauges:
         sample_stage(solver.depth.reshape(-1), solver.bed.reshape(-1), solver.dry_depth, *self._stencil,
                      row["stage"])
         self._schedule.mark(solver.time)
-
-    def state(self, prefix: str = "") -> dict[str, np.ndarray]:
-        """The records so far and the schedule, as arrays named with ``prefix``:
-        what :meth:`restore` needs to go on as if never stopped (a restart file's extras)."""
-        return {**self._records.state(prefix), f"{prefix}last": np.array(self._schedule.last)}
-
-    def restore(self, state, prefix: str = "") -> None:
-        """Go on from a :meth:`state` of gauges with the same points."""
-        self._records.restore(state, prefix)
-        self._schedule.last = float(state[f"{prefix}last"])
-
-    @property
-    def times(self) -> np.ndarray:
-        """Record times [s], shape (records,)."""
-        return self._records.times
-
-    def __getitem__(self, field: str) -> np.ndarray:
-        """One field's records, shape (records, gauges)."""
-        if field not in self.FIELDS:
-            raise KeyError(f"unknown gauge field {field!r}; expected one of {list(self.FIELDS)}")
-        return self._records[field]
-
-    def to_csv(self, path) -> Path:
-        """Write ``time, gauge, depth, stage, u, v``, one row per record and gauge."""
-        return _write_csv(path, "gauge", self.names, self.times, {f: self[f] for f in self.FIELDS})
 
     def to_netcdf(self, path, *, reference_time="1970-01-01 00:00:00", attrs=None) -> Path:
         """Write a CF-1.8 ``timeSeries`` file: ``depth, stage, u, v (station, time)``,
@@ -554,7 +565,7 @@ def _line_faces(parts, dem: DEM):
     return {key: w for key, w in sorted(counts.items()) if w != 0}
 
 
-class DischargeLines:
+class DischargeLines(_Series):
     """Discharge [m3/s] through named polylines (see the module docstring).
 
     Parameters
@@ -570,7 +581,9 @@ class DischargeLines:
     A line that crosses no cell face raises ValueError naming it.
     """
 
+    # the recorded step's mean discharge [m3/s] and the volume [m3] since the first update
     FIELDS = ("discharge", "volume")
+    LABEL = "line"
 
     def __init__(self, lines, grid, *, interval: float | None = None):
         if isinstance(lines, (str, Path)):
@@ -606,19 +619,11 @@ class DischargeLines:
         self._volume = np.zeros(len(self.names))
         self._steps = None
 
-    @property
-    def interval(self) -> float | None:
-        return self._schedule.interval
-
     def faces(self, name: str) -> dict[tuple[int, int, int], int]:
         """The staircase of line ``name``: ``{(0, j, f): n}`` for ``face_flux_x[j, f]``
         and ``{(1, f, i): n}`` for ``face_flux_y[f, i]``, ``n`` the signed
         crossing count (+1: flow along +x or +y crosses from left to right)."""
         return dict(self._faces[name])
-
-    def next_time(self, t: float) -> float:
-        """The next record time after ``t``: a driver caps its steps there."""
-        return self._schedule.next_time(t)
 
     def update(self, solver) -> bool:
         """Count the solver's last step (call before the first step and after
@@ -649,15 +654,14 @@ class DischargeLines:
     def state(self, prefix: str = "") -> dict[str, np.ndarray]:
         """The records, the volumes so far, the last step's discharge, the step
         count and the schedule, as arrays named with ``prefix`` (see :meth:`restore`)."""
-        return {**self._records.state(prefix), f"{prefix}last": np.array(self._schedule.last),
+        return {**super().state(prefix),
                 f"{prefix}volume_so_far": self._volume.copy(), f"{prefix}last_discharge": self._discharge.copy(),
                 f"{prefix}steps": np.array(-1 if self._steps is None else self._steps)}
 
     def restore(self, state, prefix: str = "") -> None:
         """Go on from a :meth:`state` of lines with the same geometry: the next
         :meth:`update` counts the solver's next step."""
-        self._records.restore(state, prefix)
-        self._schedule.last = float(state[f"{prefix}last"])
+        super().restore(state, prefix)
         self._volume[...] = state[f"{prefix}volume_so_far"]
         self._discharge[...] = state[f"{prefix}last_discharge"]
         steps = int(state[f"{prefix}steps"])
@@ -667,22 +671,6 @@ class DischargeLines:
     def volume(self) -> np.ndarray:
         """Volume [m3] through each line since the first update (a copy)."""
         return self._volume.copy()
-
-    @property
-    def times(self) -> np.ndarray:
-        """Record times [s], shape (records,)."""
-        return self._records.times
-
-    def __getitem__(self, field: str) -> np.ndarray:
-        """``discharge`` (the recorded step's mean, m3/s) or ``volume`` (m3 since
-        the first update), shape (records, lines)."""
-        if field not in self.FIELDS:
-            raise KeyError(f"unknown line field {field!r}; expected one of {list(self.FIELDS)}")
-        return self._records[field]
-
-    def to_csv(self, path) -> Path:
-        """Write ``time, line, discharge, volume``, one row per record and line."""
-        return _write_csv(path, "line", self.names, self.times, {f: self[f] for f in self.FIELDS})
 
     def to_netcdf(self, path, *, reference_time="1970-01-01 00:00:00", attrs=None) -> Path:
         """Write a CF-1.8 ``timeSeries`` file with line geometries (CF 7.5):
