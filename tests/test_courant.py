@@ -152,3 +152,11 @@ def test_max_rule_release_on_the_gully_dem_stays_below_the_speed_bound():
     assert (bad, negative) == (0, 0.0)
     assert speed < bound
     assert s.mass_balance["closure_error"] < 1e-13
+
+
+def test_the_rule_is_fixed_at_construction():
+    # the kernels get its weight once: a later assignment would be silently ignored, so it is refused
+    s = CsphTvd(np.zeros((4, 4)), 1.0, depth=1.0, courant_rule="max")
+    assert s.courant_rule == "max"
+    with pytest.raises(AttributeError):
+        s.courant_rule = "sum"

@@ -242,7 +242,7 @@ class CsphTvd:
             raise ValueError(f"courant: the Courant number K must satisfy 0 < K < 1, got {courant}")
         self.courant = courant
         self._courant_cross = courant_rule_weight(courant_rule)
-        self.courant_rule = courant_rule
+        self._courant_rule = courant_rule
         if limiter not in LIMITERS:
             raise ValueError(f"limiter: unknown limiter {limiter!r}; expected one of {sorted(LIMITERS)}")
         if riemann not in RIEMANN_SOLVERS:
@@ -423,6 +423,12 @@ class CsphTvd:
         self._any_open = bool((faces == OPEN).any())
         self._any_inflow = bool(((faces == DISCHARGE) | (faces == SUPERCRITICAL)).any())
         self._any_characteristic = bool((self._edge >= DISCHARGE).any())
+
+    @property
+    def courant_rule(self) -> str:
+        """How (26) combines the directions' rates (read-only: the kernels get
+        its weight, fixed at construction)."""
+        return self._courant_rule
 
     @property
     def infiltration(self):
