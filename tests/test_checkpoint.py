@@ -189,19 +189,20 @@ def _outputs(folder):
     return records, maps, (out / "run_budget.csv").read_text()
 
 
-def _stop_at(t_stop):
+def _run_stopped_at(config, t_stop):
+    """Run ``config`` as ``cspk run`` would and stop it at its record at ``t_stop``."""
     def on_output(simulation, t):
         if t == t_stop:
             raise _Stop
-    return on_output
+    with pytest.raises(_Stop):
+        run_config(config, progress=False, on_output=on_output)
 
 
 def test_cspk_run_stopped_and_resumed_writes_the_outputs_of_the_run_that_never_stopped(tmp_path):
     whole = _case(tmp_path / "whole")
     assert main(["-q", "run", str(whole)]) == 0
     stopped = _case(tmp_path / "stopped")
-    with pytest.raises(_Stop):
-        run_config(stopped, progress=False, on_output=_stop_at(10.0))
+    _run_stopped_at(stopped, 10.0)
     out = stopped.parent / "out"
     # records at 0, 2, ..., 12: checkpoints after records 2 (t = 4) and 4 (t = 8)
     assert sorted(p.name for p in out.glob("*.npz")) == ["run_checkpoint_000002.npz",
@@ -232,8 +233,7 @@ def test_checkpoints_keep_the_newest(tmp_path):
 def test_a_resumed_run_keeps_the_newest_of_both_parts(tmp_path):
     config = _case(tmp_path / "run", every=2.0, keep=2)
     out = config.parent / "out"
-    with pytest.raises(_Stop):
-        run_config(config, progress=False, on_output=_stop_at(10.0))
+    _run_stopped_at(config, 10.0)
     assert sorted(p.name for p in out.glob("*.npz")) == ["run_checkpoint_000003.npz",
                                                           "run_checkpoint_000004.npz"]
     assert main(["-q", "run", str(config), "--resume", str(out / "run_checkpoint_000004.npz")]) == 0
@@ -243,8 +243,7 @@ def test_a_resumed_run_keeps_the_newest_of_both_parts(tmp_path):
 
 def test_resumed_run_takes_the_rain_of_its_config(tmp_path):
     config = _case(tmp_path / "run")
-    with pytest.raises(_Stop):
-        run_config(config, progress=False, on_output=_stop_at(10.0))
+    _run_stopped_at(config, 10.0)
     text = config.read_text()
     config.write_text("\n".join(line for line in text.splitlines() if not line.startswith("rain:")))
     assert main(["-q", "run", str(config), "--resume",
@@ -271,8 +270,7 @@ def test_bad_checkpoint_spec_is_one_clear_line(tmp_path, capsys, checkpoint, mes
 
 def test_resume_refuses_a_checkpoint_of_another_run(tmp_path, capsys):
     config = _case(tmp_path / "run")
-    with pytest.raises(_Stop):
-        run_config(config, progress=False, on_output=_stop_at(6.0))
+    _run_stopped_at(config, 6.0)
     checkpoint = config.parent / "out" / "run_checkpoint_000002.npz"
 
     other = tmp_path / "other.yaml"
@@ -375,8 +373,7 @@ def test_checkpoints_move_between_serial_and_decomposed_runs_bit_for_bit(tmp_pat
 
     # a serial run stopped after t = 8 s, resumed under mpiexec -n 2
     stopped = _case(tmp_path / "stopped")
-    with pytest.raises(_Stop):
-        run_config(stopped, progress=False, on_output=_stop_at(10.0))
+    _run_stopped_at(stopped, 10.0)
     _mpiexec_cspk_run(stopped, "--resume", stopped.parent / "out" / "run_checkpoint_000004.npz")
     budget, expected_budget = _assert_outputs_equal(stopped.parent, whole.parent)
     # the records before the checkpoint are the serial run's, as it wrote them

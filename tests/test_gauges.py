@@ -232,6 +232,19 @@ def draining_basin():
                    boundaries={"west": "wall", "east": "open", "south": "wall", "north": "wall"})
 
 
+def _volumes_around_steps(s, lines, region, steps=80):
+    """The volume in ``region`` before and after ``steps`` steps, ``lines``
+    updated before the first and after each."""
+    def volume():
+        return float(np.sum(s.depth[region & ~s.closed])) * s.dx * s.dy
+    before = volume()
+    lines.update(s)
+    for _ in range(steps):
+        s.step()
+        lines.update(s)
+    return before, volume()
+
+
 @pytest.mark.parametrize("ring", [
     # counter-clockwise, around the closed building, vertices between centres
     [(5.3, 3.2), (20.7, 4.1), (18.2, 15.6), (6.1, 13.3)],
@@ -243,13 +256,8 @@ def test_a_ring_closes_the_budget_of_the_cells_inside(ring):
     inside = ring_region(s, ring + ring[:1], shift=(1e-7, 1e-13))
     assert inside.sum() > 40
     lines = DischargeLines({"ring": ring + ring[:1]}, s)
-    volume = lambda: float(np.sum(s.depth[inside & ~s.closed])) * s.dx * s.dy  # noqa: E731
-    before = volume()
-    lines.update(s)
-    for _ in range(80):
-        s.step()
-        lines.update(s)
-    change = volume() - before
+    before, after = _volumes_around_steps(s, lines, inside)
+    change = after - before
     assert abs(change) > 0.05 * before  # water moved through the ring
     assert abs(change + lines.volume[0]) <= 1e-12 * before
 
@@ -260,13 +268,8 @@ def test_an_outlet_section_closes_the_budget_upstream_and_counts_downstream_flow
     cx, cy = centres(s)
     upstream = (b[0] - a[0]) * (cy - a[1]) - (b[1] - a[1]) * (cx - a[0]) > 0  # left of the line
     lines = DischargeLines({"outlet": [tuple(a), tuple(b)], "reversed": [tuple(b), tuple(a)]}, s)
-    volume = lambda: float(np.sum(s.depth[upstream & ~s.closed])) * s.dx * s.dy  # noqa: E731
-    before = volume()
-    lines.update(s)
-    for _ in range(80):
-        s.step()
-        lines.update(s)
-    loss = before - volume()
+    before, after = _volumes_around_steps(s, lines, upstream)
+    loss = before - after
     assert loss > 0.02 * before
     assert abs(loss - lines.volume[0]) <= 1e-12 * before
     assert lines.volume[1] == -lines.volume[0]
