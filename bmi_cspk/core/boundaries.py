@@ -77,7 +77,7 @@ import numpy as np
 from numba import njit
 
 from .forces import velocity
-from .sph import REAL, classify_neighbour
+from .sph import classify_neighbour
 from .timestep import combined_rate
 
 G = 2  # halo depth: MUSCL needs the slope of the first ghost cell
@@ -369,8 +369,8 @@ def _outfall_inner(h, hu, hv, b, closed, edge, jj, ii, jk, ik, a0, a1):
     wet = wet and not (n_along > 1 and corner)
     eta_i = h[jj, ii] + b[jj, ii]
     eta_k = h[jk, ik] + b[jk, ik]
-    real = classify_neighbour(eta_i, b[jj, ii], eta_k, b[jk, ik], closed[jk, ik]) == REAL
-    return (max(eta_k - eta_i, 0.0) if wet else 0.0), wet and real
+    wall, fall = classify_neighbour(eta_i, b[jj, ii], eta_k, b[jk, ik], closed[jk, ik])
+    return (max(eta_k - eta_i, 0.0) if wet else 0.0), wet and not (wall or fall)
 
 
 @njit(cache=True)

@@ -25,7 +25,7 @@ from numba import njit, prange
 from .boundaries import G
 from .limiters import limited_slope, minmod
 from .riemann import dry_face_pressure, riemann_flux
-from .sph import REAL, WATERFALL, classify_neighbour
+from .sph import classify_neighbour
 
 # The helpers of the face loop, inlined into it by LLVM whatever their size
 # (``forceinline``); a loop body with a call left in it does not vectorise.
@@ -62,9 +62,9 @@ def _neighbour(eta_c, un_c, ut_c, b_c, closed_k, eta_k, un_k, ut_k, b_k, inv_k, 
     velocity and sit at the fixed spacing ``h = 1 / inv_h``, not at the
     distance ``1 / inv_k`` of the moving particles). Returns ``(eta, u_n, u_t,
     1 / distance, is_real)``."""
-    kind = classify_neighbour(eta_c, b_c, eta_k, b_k, closed_k)
-    real = kind == REAL
-    eta = eta_k if real else (b_c if kind == WATERFALL else eta_c)
+    wall, fall = classify_neighbour(eta_c, b_c, eta_k, b_k, closed_k)
+    real = ~wall & ~fall
+    eta = eta_k if real else (b_c if fall else eta_c)
     return eta, (un_k if real else un_c), (ut_k if real else ut_c), (inv_k if real else inv_h), real
 
 

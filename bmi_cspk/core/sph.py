@@ -80,10 +80,6 @@ import math
 import numpy as np
 from numba import njit
 
-# Virtual-particle classes of a neighbour (paper, fig. 3).
-REAL, WALL, WATERFALL = 0, 1, 2
-
-
 # The helpers below sit in the sub-step loops and are inlined there; written
 # with selects only, so that those loops vectorise.
 FAST = {"cache": True, "error_model": "numpy", "forceinline": True}
@@ -122,31 +118,35 @@ def sill(b_k, closed_k):
 
 @njit(**FAST)
 def classify_neighbour(eta_i, b_i, eta_k, b_k, closed_k):
-    """The paper's virtual-particle rule for piecewise-constant ``b, eta``."""
+    """The paper's virtual-particle rule (fig. 3) for piecewise-constant
+    ``b, eta``: ``(wall, fall)``, whether neighbour k is a wall
+    (``eta_hat_k = eta_i``) or a waterfall (``eta_hat_k = b_i``); neither
+    means a real particle. Two flags, not one three-valued class: LLVM turns
+    the compares of a class against its values into a ``switch``, which
+    stops the vectoriser in every loop that inlines this."""
     wall = (closed_k != 0) | (eta_i < b_k)  # no ``or``: its copies count as aliases
-    return WALL if wall else (WATERFALL if eta_k < b_i else REAL)
+    return wall, ~wall & (eta_k < b_i)
 
 
 @njit(**FAST)
-def smooth_bed_rule(kind, eta_k, b_i, db_k):
-    """The ``kind`` of ``classify_neighbour`` with a film on a smooth slope
-    kept real (module docstring): a waterfall whose surface lies no lower
-    than my bed extrapolated to k along the bed's minmod slope, ``b_i +
+def smooth_bed_rule(fall, eta_k, b_i, db_k):
+    """The ``fall`` flag of ``classify_neighbour`` with a film on a smooth
+    slope kept real (module docstring): a waterfall whose surface lies no
+    lower than my bed extrapolated to k along the bed's minmod slope, ``b_i +
     db_k`` (``db_k`` the minmod bed step from i towards k: one axis's for a
-    face neighbour, the sum of both for a diagonal one)."""
-    return REAL if (kind == WATERFALL) & (eta_k >= b_i + db_k) else kind
+    face neighbour, the sum of both for a diagonal one), is no waterfall."""
+    return fall & ~(eta_k >= b_i + db_k)
 
 
 @njit(**FAST)
-def sill_rule(eta_i, b_i, eta_k, kind, sill_k):
-    """The diagonal neighbours' sill (module docstring) on top of the
-    ``kind`` of ``classify_neighbour``: ``(cut, over)``, whether k is a wall
-    (the sill ``sill_k`` above ``eta_i``) and whether it is the virtual
+def sill_rule(eta_i, b_i, eta_k, wall, fall, sill_k):
+    """The diagonal neighbours' sill (module docstring) on top of the flags
+    ``wall, fall`` of ``classify_neighbour``: ``(cut, over)``, whether k is a
+    wall (the sill ``sill_k`` above ``eta_i``) and whether it is the virtual
     particle ``eta_hat_k = sill_k`` (k's level, ``eta_k`` or a waterfall's
     ``b_i``, below the sill). A face neighbour passes ``sill_k = -inf``: both
-    False. (Two flags beside the three-valued ``kind``: a fourth class value
-    keeps the sub-step loops from vectorising.)"""
-    over = (kind != WALL) & ((b_i if kind == WATERFALL else eta_k) < sill_k)
+    False."""
+    over = ~wall & ((b_i if fall else eta_k) < sill_k)
     return sill_k > eta_i, over
 
 

@@ -23,7 +23,7 @@ from .boundaries import PERIODIC, G
 from .fluxes import face_fluxes  # noqa: F401  (stage 2, re-exported for the solver)
 from .forces import apply_forces, inverse_depth, velocity
 from .limiters import minmod
-from .sph import REAL, WALL, WATERFALL, classify_neighbour, kernel_gradient_factor, sill, sill_rule, smooth_bed_rule
+from .sph import classify_neighbour, kernel_gradient_factor, sill, sill_rule, smooth_bed_rule
 from .timestep import combined_rate
 
 # Largest particle displacement, as a fraction of the cell: the time step (26)
@@ -32,6 +32,13 @@ MAX_DISPLACEMENT = 0.4
 # Positivity factors leave this fraction of a cell's water in place, so that
 # round-off in the flux sum can never drive a depth below zero.
 POSITIVITY_MARGIN = 1e-12
+# A neighbour's role in the mirror rule of the gradient (``_bank_mirror``):
+# neither, a dry bank, or a real particle. An integer, not two flags: numba's
+# parfor analysis counts every boolean taken out of a returned tuple as an
+# alias, and a kernel with aliases gets no ``noalias`` on its arrays, which
+# left LLVM more runtime overlap checks than it emits (the corrector's cell
+# loop did not vectorise).
+NEITHER, BANK, REAL_PARTICLE = 0, 1, 2
 
 
 # The cell loops below are written without branches (selects only) and call
@@ -170,16 +177,17 @@ def _neighbour_class(h_k, b_k, closed_k, sill_k, db_k, eta_i, b_i):
     """How particle i sees neighbour k of depth ``h_k`` on bed ``b_k`` (``sph``:
     the paper's rule, films on smooth slopes with ``db_k`` the bed's minmod
     step towards k, the diagonal sill ``sill_k``, ``-inf`` for a face
-    neighbour). Returns ``(eta_k, kind, cut, over, bank, real)``: k's surface,
-    its class, whether the sill cuts it off or the water spills over it,
-    whether it is a bank (a wall that is not a closed cell) and whether a real
-    particle."""
+    neighbour). Returns ``(eta_k, wall, fall, cut, over, bank, real)``: k's
+    surface, whether the paper's rule makes it a wall or a waterfall, whether
+    the sill cuts it off or the water spills over it, whether it is a bank (a
+    wall that is not a closed cell) and whether a real particle."""
     eta_k = h_k + b_k
-    kind = smooth_bed_rule(classify_neighbour(eta_i, b_i, eta_k, b_k, closed_k), eta_k, b_i, db_k)
-    cut, over = sill_rule(eta_i, b_i, eta_k, kind, sill_k)
-    bank = (kind == WALL) & (closed_k == 0) & ~cut
-    real = (kind == REAL) & ~over
-    return eta_k, kind, cut, over, bank, real
+    wall, fall = classify_neighbour(eta_i, b_i, eta_k, b_k, closed_k)
+    fall = smooth_bed_rule(fall, eta_k, b_i, db_k)
+    cut, over = sill_rule(eta_i, b_i, eta_k, wall, fall, sill_k)
+    bank = wall & (closed_k == 0) & ~cut
+    real = ~wall & ~fall & ~over
+    return eta_k, wall, fall, cut, over, bank, real
 
 
 @njit(**HELPER)
@@ -205,29 +213,35 @@ def _static_term(h_k, b_k, closed_k, sill_k, db_k, wx_k, wy_k, eta_i, b_i):
     to a real neighbour, ``b_i - eta_i = -H_i`` to a waterfall, ``sill_k -
     eta_i`` to a diagonal one below its sill, nothing to a wall (``sill_k``:
     ``-inf`` for a face neighbour; ``db_k`` the bed's minmod step towards k;
-    see ``sph``). Returns ``(x, y, bank, real)``: the term and whether k is a
-    bank (a wall that is not a closed cell) or a real particle, for
-    ``_bank_mirror``."""
-    eta_k, kind, cut, over, bank, real = _neighbour_class(h_k, b_k, closed_k, sill_k, db_k, eta_i, b_i)
-    d = (sill_k - eta_i) if over else ((b_i - eta_i) if kind == WATERFALL else (eta_k - eta_i))
-    wall = (kind == WALL) | cut
-    return (0.0 if wall else d * wx_k), (0.0 if wall else d * wy_k), bank, real
+    see ``sph``). Returns ``(x, y, role)``: the term and whether k is a
+    ``BANK`` (a wall that is not a closed cell), a ``REAL_PARTICLE`` or
+    ``NEITHER``, for ``_bank_mirror``."""
+    eta_k, wall, fall, cut, over, bank, real = _neighbour_class(h_k, b_k, closed_k, sill_k, db_k, eta_i, b_i)
+    d = (sill_k - eta_i) if over else ((b_i - eta_i) if fall else (eta_k - eta_i))
+    none = wall | cut
+    return (0.0 if none else d * wx_k), (0.0 if none else d * wy_k), _role(bank, real)
 
 
 @njit(**HELPER)
-def _bank_mirror(x_a, y_a, bank_a, real_a, x_b, y_b, bank_b, real_b):
+def _role(bank, real):
+    """The ``role`` of a neighbour that is a bank or a real particle (never both)."""
+    return BANK if bank else (REAL_PARTICLE if real else NEITHER)
+
+
+@njit(**HELPER)
+def _bank_mirror(x_a, y_a, role_a, x_b, y_b, role_b):
     """The terms of two opposite neighbours a and b of the gradient (13), a
     dry bank's replaced by its mirror image (``sph``): a bank opposite a real
     particle contributes what that particle does, so that the gradient is the
     real side's one-sided difference. Returns ``(x_a, y_a, x_b, y_b)``."""
-    from_b = bank_a & real_b
-    from_a = bank_b & real_a
+    from_b = (role_a == BANK) & (role_b == REAL_PARTICLE)
+    from_a = (role_b == BANK) & (role_a == REAL_PARTICLE)
     return ((x_b if from_b else x_a), (y_b if from_b else y_a),
             (x_a if from_a else x_b), (y_a if from_a else y_b))
 
 
 @njit(**HELPER)
-def _block_gradient(x, y, bank, real):
+def _block_gradient(x, y, role):
     """The sum (13) over the 3x3 block from its eight neighbours' terms, in
     the order SW, S, SE, W, E, NW, N, NE (tuples of ``_static_term``'s or
     ``_moving_term``'s results), a dry bank's term the mirror of the real
@@ -237,10 +251,10 @@ def _block_gradient(x, y, bank, real):
     exactly zero there: in a channel (one row between walls) the y component
     had a round-off seed otherwise, which (26), with no y rate in a channel,
     let grow to NaN from K = 0.6. Returns ``(d eta / dx, d eta / dy)``."""
-    x0, y0, x7, y7 = _bank_mirror(x[0], y[0], bank[0], real[0], x[7], y[7], bank[7], real[7])
-    x1, y1, x6, y6 = _bank_mirror(x[1], y[1], bank[1], real[1], x[6], y[6], bank[6], real[6])
-    x2, y2, x5, y5 = _bank_mirror(x[2], y[2], bank[2], real[2], x[5], y[5], bank[5], real[5])
-    x3, y3, x4, y4 = _bank_mirror(x[3], y[3], bank[3], real[3], x[4], y[4], bank[4], real[4])
+    x0, y0, x7, y7 = _bank_mirror(x[0], y[0], role[0], x[7], y[7], role[7])
+    x1, y1, x6, y6 = _bank_mirror(x[1], y[1], role[1], x[6], y[6], role[6])
+    x2, y2, x5, y5 = _bank_mirror(x[2], y[2], role[2], x[5], y[5], role[5])
+    x3, y3, x4, y4 = _bank_mirror(x[3], y[3], role[3], x[4], y[4], role[4])
     gx = (((x0 + x2) + (x5 + x7)) + (x3 + x4)) + (x1 + x6)
     gy = (((y0 + y5) + (y2 + y7)) + (y1 + y6)) + (y3 + y4)
     return gx, gy
@@ -284,29 +298,28 @@ def lagrangian_predictor(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
             sill_sw, sill_se, sill_nw, sill_ne, dbx, dby = _block_bed(bp, closed, jj, ii, b_i)
             # The 3x3 block written out, so that the cell loop is innermost
             # and vectorises (summed by ``_block_gradient``).
-            x0, y0, bank0, real0 = _static_term(h0[js, iw], bp[js, iw], closed[js, iw],
+            x0, y0, role0 = _static_term(h0[js, iw], bp[js, iw], closed[js, iw],
                                                 sill_sw, -dbx - dby, wx[0, 0], wy[0, 0],
                                                 eta_i, b_i)
-            x1, y1, bank1, real1 = _static_term(h0[js, ii], bp[js, ii], closed[js, ii], -math.inf,
+            x1, y1, role1 = _static_term(h0[js, ii], bp[js, ii], closed[js, ii], -math.inf,
                                                 -dby, wx[0, 1], wy[0, 1], eta_i, b_i)
-            x2, y2, bank2, real2 = _static_term(h0[js, ie], bp[js, ie], closed[js, ie],
+            x2, y2, role2 = _static_term(h0[js, ie], bp[js, ie], closed[js, ie],
                                                 sill_se, dbx - dby, wx[0, 2], wy[0, 2],
                                                 eta_i, b_i)
-            x3, y3, bank3, real3 = _static_term(h0[jj, iw], bp[jj, iw], closed[jj, iw], -math.inf,
+            x3, y3, role3 = _static_term(h0[jj, iw], bp[jj, iw], closed[jj, iw], -math.inf,
                                                 -dbx, wx[1, 0], wy[1, 0], eta_i, b_i)
-            x4, y4, bank4, real4 = _static_term(h0[jj, ie], bp[jj, ie], closed[jj, ie], -math.inf,
+            x4, y4, role4 = _static_term(h0[jj, ie], bp[jj, ie], closed[jj, ie], -math.inf,
                                                 dbx, wx[1, 2], wy[1, 2], eta_i, b_i)
-            x5, y5, bank5, real5 = _static_term(h0[jn, iw], bp[jn, iw], closed[jn, iw],
+            x5, y5, role5 = _static_term(h0[jn, iw], bp[jn, iw], closed[jn, iw],
                                                 sill_nw, dby - dbx, wx[2, 0], wy[2, 0],
                                                 eta_i, b_i)
-            x6, y6, bank6, real6 = _static_term(h0[jn, ii], bp[jn, ii], closed[jn, ii], -math.inf,
+            x6, y6, role6 = _static_term(h0[jn, ii], bp[jn, ii], closed[jn, ii], -math.inf,
                                                 dby, wx[2, 1], wy[2, 1], eta_i, b_i)
-            x7, y7, bank7, real7 = _static_term(h0[jn, ie], bp[jn, ie], closed[jn, ie],
+            x7, y7, role7 = _static_term(h0[jn, ie], bp[jn, ie], closed[jn, ie],
                                                 sill_ne, dbx + dby, wx[2, 2], wy[2, 2],
                                                 eta_i, b_i)
             gx, gy = _block_gradient((x0, x1, x2, x3, x4, x5, x6, x7), (y0, y1, y2, y3, y4, y5, y6, y7),
-                                     (bank0, bank1, bank2, bank3, bank4, bank5, bank6, bank7),
-                                     (real0, real1, real2, real3, real4, real5, real6, real7))
+                                     (role0, role1, role2, role3, role4, role5, role6, role7))
             wet = h > 0.0
             hu_ss = hu0[jj, ii] - half * g * h * (gx if wet else 0.0)
             hv_ss = hv0[jj, ii] - half * g * h * (gy if wet else 0.0)
@@ -350,17 +363,17 @@ def _moving_term(h_k, b_k, closed_k, sill_k, db_k, f, rx, ry, wx_k, wy_k, eta_i,
     centre, ``(eta_hat_k - eta_i) grad W0``: the pull of the edge ``-H_i`` for
     a waterfall, ``sill_k - eta_i`` for a diagonal one below its sill, nothing
     for a wall (``sill_k``: ``-inf`` for a face neighbour; ``db_k`` the bed's
-    minmod step towards k; see ``sph``). Returns ``(x, y, bank, real)`` as
+    minmod step towards k; see ``sph``). Returns ``(x, y, role)`` as
     ``_static_term``."""
-    _, kind, cut, over, bank, real = _neighbour_class(h_k, b_k, closed_k, sill_k, db_k, eta_i, b_i)
+    _, wall, fall, cut, over, bank, real = _neighbour_class(h_k, b_k, closed_k, sill_k, db_k, eta_i, b_i)
     real_x = h_k * ((f * rx) * inv_mx) + (b_k - eta_i) * wx_k
     real_y = h_k * ((f * ry) * inv_my) + (b_k - eta_i) * wy_k
-    fall = kind == WATERFALL
+    moving = ~wall & ~fall  # a real particle, before the sill
     spill = sill_k - eta_i
     return ((0.0 if cut else (spill * wx_k if over else (
-                real_x if kind == REAL else (-(h_half * wx_k) if fall else 0.0)))),
+                real_x if moving else (-(h_half * wx_k) if fall else 0.0)))),
             (0.0 if cut else (spill * wy_k if over else (
-                real_y if kind == REAL else (-(h_half * wy_k) if fall else 0.0)))), bank, real)
+                real_y if moving else (-(h_half * wy_k) if fall else 0.0)))), _role(bank, real))
 
 
 @njit(**HELPER)
@@ -474,57 +487,58 @@ def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
                 # The 3x3 block written out, so that the cell loop is innermost
                 # and vectorises (summed by ``_block_gradient``);
                 # r_i - r_k = (r0_i - r0_k) + (d_i - d_k).
-                x0, y0, bank0, real0 = _moving_term(hp[js, iw], bp[js, iw], closed[js, iw],
+                x0, y0, role0 = _moving_term(hp[js, iw], bp[js, iw], closed[js, iw],
                                                     sill_sw, -dbx - dby,
                                                     pair_ne[b, down, iw], dx + (dxi - dxp[js, iw]),
                                                     dy + (dyi - dyp[js, iw]), wx[0, 0], wy[0, 0],
                                                     eta_i, b_i, h_half, inv_mx, inv_my)
-                x1, y1, bank1, real1 = _moving_term(hp[js, ii], bp[js, ii], closed[js, ii],
+                x1, y1, role1 = _moving_term(hp[js, ii], bp[js, ii], closed[js, ii],
                                                     -math.inf, -dby, pair_n[b, down, ii],
                                                     (dxi - dxp[js, ii]), dy + (dyi - dyp[js, ii]),
                                                     wx[0, 1], wy[0, 1], eta_i, b_i, h_half, inv_mx,
                                                     inv_my)
-                x2, y2, bank2, real2 = _moving_term(hp[js, ie], bp[js, ie], closed[js, ie],
+                x2, y2, role2 = _moving_term(hp[js, ie], bp[js, ie], closed[js, ie],
                                                     sill_se, dbx - dby,
                                                     pair_nw[b, down, ie], -dx + (dxi - dxp[js, ie]),
                                                     dy + (dyi - dyp[js, ie]), wx[0, 2], wy[0, 2],
                                                     eta_i, b_i, h_half, inv_mx, inv_my)
-                x3, y3, bank3, real3 = _moving_term(hp[jj, iw], bp[jj, iw], closed[jj, iw],
+                x3, y3, role3 = _moving_term(hp[jj, iw], bp[jj, iw], closed[jj, iw],
                                                     -math.inf, -dbx, pair_e[b, iw],
                                                     dx + (dxi - dxp[jj, iw]), (dyi - dyp[jj, iw]),
                                                     wx[1, 0], wy[1, 0], eta_i, b_i, h_half, inv_mx,
                                                     inv_my)
-                x4, y4, bank4, real4 = _moving_term(hp[jj, ie], bp[jj, ie], closed[jj, ie],
+                x4, y4, role4 = _moving_term(hp[jj, ie], bp[jj, ie], closed[jj, ie],
                                                     -math.inf, dbx, pair_e[b, ii],
                                                     -dx + (dxi - dxp[jj, ie]), (dyi - dyp[jj, ie]),
                                                     wx[1, 2], wy[1, 2], eta_i, b_i, h_half, inv_mx,
                                                     inv_my)
-                x5, y5, bank5, real5 = _moving_term(hp[jn, iw], bp[jn, iw], closed[jn, iw],
+                x5, y5, role5 = _moving_term(hp[jn, iw], bp[jn, iw], closed[jn, iw],
                                                     sill_nw, dby - dbx,
                                                     pair_nw[b, up, ii], dx + (dxi - dxp[jn, iw]),
                                                     -dy + (dyi - dyp[jn, iw]), wx[2, 0], wy[2, 0],
                                                     eta_i, b_i, h_half, inv_mx, inv_my)
-                x6, y6, bank6, real6 = _moving_term(hp[jn, ii], bp[jn, ii], closed[jn, ii],
+                x6, y6, role6 = _moving_term(hp[jn, ii], bp[jn, ii], closed[jn, ii],
                                                     -math.inf, dby, pair_n[b, up, ii],
                                                     (dxi - dxp[jn, ii]), -dy + (dyi - dyp[jn, ii]),
                                                     wx[2, 1], wy[2, 1], eta_i, b_i, h_half, inv_mx,
                                                     inv_my)
-                x7, y7, bank7, real7 = _moving_term(hp[jn, ie], bp[jn, ie], closed[jn, ie],
+                x7, y7, role7 = _moving_term(hp[jn, ie], bp[jn, ie], closed[jn, ie],
                                                     sill_ne, dbx + dby,
                                                     pair_ne[b, up, ii], -dx + (dxi - dxp[jn, ie]),
                                                     -dy + (dyi - dyp[jn, ie]), wx[2, 2], wy[2, 2],
                                                     eta_i, b_i, h_half, inv_mx, inv_my)
                 gx, gy = _block_gradient((x0, x1, x2, x3, x4, x5, x6, x7), (y0, y1, y2, y3, y4, y5, y6, y7),
-                                         (bank0, bank1, bank2, bank3, bank4, bank5, bank6, bank7),
-                                         (real0, real1, real2, real3, real4, real5, real6, real7))
-                real_x = real3 & real4
-                real_y = real1 & real6
+                                         (role0, role1, role2, role3, role4, role5, role6, role7))
+                real_x = (role3 == REAL_PARTICLE) & (role4 == REAL_PARTICLE)
+                real_y = (role1 == REAL_PARTICLE) & (role6 == REAL_PARTICLE)
+                real_corners = ((role0 == REAL_PARTICLE) & (role2 == REAL_PARTICLE)
+                                & (role5 == REAL_PARTICLE) & (role7 == REAL_PARTICLE))
                 bxx = _bed_curvature(b_i, bp[jj, iw], bp[jj, ie], bp[jj, ii - 2], bp[jj, ii + 2])
                 byy = _bed_curvature(b_i, bp[js, ii], bp[jn, ii], bp[jj - 2, ii], bp[jj + 2, ii])
                 bxy = _bed_cross_curvature(b_i, bp[jj, iw], bp[jj, ie], bp[js, ii], bp[jn, ii],
                                            bp[js, iw], bp[js, ie], bp[jn, iw], bp[jn, ie])
                 sx, sy = _bed_gradient_shift(bxx, byy, bxy, real_x, real_y,
-                                             real_x & real_y & real0 & real2 & real5 & real7,
+                                             real_x & real_y & real_corners,
                                              dxi, dyi, ax, ay, axy)
                 gx += sx
                 gy += sy
