@@ -1,11 +1,14 @@
 """Importing and running the package changes nothing for the rest of the process.
 
 ``bmi_cspk`` shares its Python process with Landlab components and users' own
-numba kernels, so neither importing it nor stepping a solver may set an LLVM
-command-line option (it would change how every later numba kernel compiles) or
-an environment variable such as ``OMP_WAIT_POLICY`` (libgomp reads it when it
-loads, for every OpenMP region of the process). Each check runs in a fresh
-interpreter, where nothing has been imported or compiled yet.
+numba kernels, so neither importing it nor stepping a solver may leave an LLVM
+command-line option changed (it would change how every later numba kernel
+compiles) or set an environment variable such as ``OMP_WAIT_POLICY`` (libgomp
+reads it when it loads, for every OpenMP region of the process). The one LLVM
+option the sweeping kernels compile with (``core.compiling``) is set only while
+they compile, under numba's compiler lock, and set back to LLVM's default.
+Each check runs in a fresh interpreter, where nothing has been imported or
+compiled yet.
 """
 
 import json
@@ -16,17 +19,21 @@ import sys
 import pytest
 
 # numba is imported first: it sets an LLVM option of its own on import where
-# Intel's SVML is installed. Every later call of ``set_option`` is recorded.
+# Intel's SVML is installed. Every later call of ``set_option`` is recorded,
+# with whether this thread then held numba's compiler lock, and passed on.
 _PROBE = """
 import json, os, sys
 import numba
 import llvmlite.binding
 import llvmlite.binding.options
+from numba.core.compiler_lock import global_compiler_lock
 
 calls = []
+set_option = llvmlite.binding.options.set_option
 
 def recording_set_option(name, option):
-    calls.append([name, option])
+    calls.append([name, option, global_compiler_lock.is_locked()])
+    set_option(name, option)
 
 llvmlite.binding.set_option = llvmlite.binding.options.set_option = recording_set_option
 environ = dict(os.environ)
@@ -40,18 +47,19 @@ solver = bmi_cspk.CsphTvd(np.zeros((ny, nx)), 1.0, depth=np.linspace(1.0, 2.0, n
 solver.step()
 solver.step()
 
+{after}
 added = sorted(set(os.environ) - set(environ))
 changed = sorted(k for k in environ if os.environ.get(k) != environ[k])
-print(json.dumps({"calls": calls, "added": added, "changed": changed,
-                  "layer": numba.threading_layer(), "steps": solver.n_steps}))
+print(json.dumps({{"calls": calls, "added": added, "changed": changed, "extra": extra,
+                   "layer": numba.threading_layer(), "steps": solver.n_steps}}))
 """
 
 
-def _probe(**env):
+def _probe(after="extra = None", **env):
     environ = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
     environ.update(env)
-    done = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, text=True,
-                          timeout=600, env=environ)
+    done = subprocess.run([sys.executable, "-c", _PROBE.format(after=after)], capture_output=True,
+                          text=True, timeout=600, env=environ)
     assert done.returncode == 0, done.stderr[-4000:]
     return json.loads(done.stdout.splitlines()[-1])
 
@@ -61,9 +69,44 @@ def test_import_and_step_leave_llvm_options_and_environment_alone():
     out = _probe(NUMBA_NUM_THREADS="2")
     assert out["steps"] == 2  # the kernels ran (compiled or loaded from the cache)
     assert out["layer"] is not None
-    assert out["calls"] == []
+    _assert_scoped(out["calls"])
     assert out["added"] == []
     assert out["changed"] == []
+
+
+def _assert_scoped(calls):
+    """Every LLVM option set was the kernels' one, set and then set back to
+    LLVM's default within one compilation under numba's compiler lock."""
+    from bmi_cspk.core.compiling import LOOP_LOAD_PRE
+
+    assert calls, "no kernel compilation was seen"  # each compile (or cache load) sets the pair
+    assert [option for _, option, _ in calls] == list(LOOP_LOAD_PRE) * (len(calls) // 2)
+    assert all(locked for _, _, locked in calls)
+
+
+# A user's copy of the corrector, compiled after bmi_cspk compiled its own
+# (with an empty cache, so that it really compiles): LLVM's default applies
+# to it, and its cell loop stays scalar where ours is vectorised.
+_USER_COPY = """
+import re
+from bmi_cspk.core import stages
+
+def packed(dispatcher):
+    asm = "\\n".join(dispatcher.inspect_asm().values())
+    return len(re.findall(r"\\bv(?:add|sub|mul|div|max|min)pd\\s+%[yz]mm", asm))
+
+ours = stages.lagrangian_corrector
+user = numba.njit(parallel=True, error_model="numpy")(ours.py_func)
+user.compile(ours.signatures[0])
+extra = {"ours": packed(ours), "user": packed(user)}
+"""
+
+
+def test_the_kernels_llvm_option_does_not_reach_a_users_kernel(tmp_path):
+    out = _probe(after=_USER_COPY, NUMBA_NUM_THREADS="2", NUMBA_CACHE_DIR=str(tmp_path))
+    _assert_scoped(out["calls"])
+    # measured: 2074 packed ops in ours, 73 in the user's copy (numba 0.68.1, Xeon)
+    assert out["extra"]["ours"] > 4 * out["extra"]["user"], out["extra"]
 
 
 # A parallel kernel starts numba's OpenMP threads; then the process sleeps and

@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit, prange
 
 from .boundaries import G
+from .compiling import sweep_kernel
 from .limiters import limited_slope, minmod
 from .riemann import dry_face_pressure, riemann_flux
 from .sph import classify_neighbour
@@ -198,7 +199,7 @@ def _face_flux_kernel(limiter, riemann):
     first rows take them once more. Every loop runs along a row over
     contiguous memory.
     """
-    @njit(parallel=True, cache=True, error_model="numpy")
+    @sweep_kernel(parallel=True, cache=True, error_model="numpy")
     def kernel(axis, eta_m, un_m, ut_m, bp, closed, disp, h, g, f_h, f_un, f_ut,
                inv_d, s_eta, s_un, s_ut, half_db):
         n, m = f_h.shape

@@ -20,6 +20,7 @@ import math
 from numba import njit, prange
 
 from .boundaries import PERIODIC, G
+from .compiling import sweep_kernel
 from .fluxes import face_fluxes  # noqa: F401  (stage 2, re-exported for the solver)
 from .forces import apply_forces, inverse_depth, velocity
 from .limiters import minmod
@@ -50,7 +51,7 @@ KERNEL = {"parallel": True, "cache": True, "error_model": "numpy", "_nrt": False
 HELPER = {"cache": True, "error_model": "numpy", "forceinline": True}
 
 
-@njit(**KERNEL)
+@sweep_kernel(**KERNEL)
 def load_tile(depth, hu, hv, bed, closed, dx, dy, g, h_dry, h0, hu0, hv0, bp, u0, v0, bad,
               row_rate, cross):
     """Copy the state into the physical part of the tiles with its velocity
@@ -260,7 +261,7 @@ def _block_gradient(x, y, role):
     return gx, gy
 
 
-@njit(**KERNEL)
+@sweep_kernel(**KERNEL)
 def lagrangian_predictor(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
                          fric_kind, fric, coriolis, wsx, wsy, nu, wx, wy,
                          g, h_dry, dx, dy, hp, dxp, dyp, bad):
@@ -416,7 +417,7 @@ def _bed_gradient_shift(bxx, byy, bxy, real_x, real_y, real_xy, d_x, d_y, ax, ay
     return sx, sy
 
 
-@njit(**KERNEL)
+@sweep_kernel(**KERNEL)
 def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
                          fric_kind, fric, coriolis, wsx, wsy, nu, wx, wy,
                          mx, my, inv_hs, g, h_dry, dx, dy, hp, dxp, dyp,
@@ -563,7 +564,7 @@ def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
             row_source[j] = _applied_source(j, tau, h0, closed, source) if sources > 0 else 0.0
 
 
-@njit(**KERNEL)
+@sweep_kernel(**KERNEL)
 def midpoint_state(h0, hu0, hv0, h1, hu1, hv1, bp, h_dry, eta_m, u_m, v_m):
     """``q^{n+1/2} = (<q>^n + <q>^{n+1}) / 2`` as surface and velocities, over
     the whole padded tile (the halos of both inputs are already filled)."""
@@ -576,7 +577,7 @@ def midpoint_state(h0, hu0, hv0, h1, hu1, hv1, bp, h_dry, eta_m, u_m, v_m):
             v_m[jj, ii] = velocity(h, 0.5 * (hv0[jj, ii] + hv1[jj, ii]), h_dry)
 
 
-@njit(**KERNEL)
+@sweep_kernel(**KERNEL)
 def positivity_factors(tau, dx, dy, h1, closed, fx, fy, theta):
     """Conservative positivity (scheme.md): the factor ``theta <= 1`` by which
     all fluxes *out of* a cell are scaled so that they cannot take more water
@@ -603,7 +604,7 @@ def _donor_factor(mass_flux, theta_behind, theta_ahead):
     return theta_behind if mass_flux > 0.0 else theta_ahead
 
 
-@njit(**KERNEL)
+@sweep_kernel(**KERNEL)
 def limit_mass_fluxes(fx, fy, theta):
     """Scale every face's mass flux by the positivity factor of its donor
     cell (halo factors are 1, or wrapped where periodic). The momentum fluxes
@@ -620,7 +621,7 @@ def limit_mass_fluxes(fx, fy, theta):
             fy[0, a, i] *= _donor_factor(fy[0, a, i], theta[G - 1 + a, i + G], theta[G + a, i + G])
 
 
-@njit(**KERNEL)
+@sweep_kernel(**KERNEL)
 def apply_fluxes(tau, dx, dy, h_dry, h1, hu1, hv1, closed, fx, fy, theta, depth, hu, hv, bad):
     """Update (22): ``q^{n+1} = <q>^{n+1} - tau/h (flux differences)``, into the
     unpadded state arrays, with the mass fluxes already limited and the
