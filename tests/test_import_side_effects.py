@@ -77,36 +77,60 @@ def test_import_and_step_leave_llvm_options_and_environment_alone():
 def _assert_scoped(calls):
     """Every LLVM option set was the kernels' one, set and then set back to
     LLVM's default within one compilation under numba's compiler lock."""
-    from bmi_cspk.core.compiling import LOOP_LOAD_PRE
+    from bmi_cspk.core.compiling import KERNEL_LLVM_OPTIONS
 
-    assert calls, "no kernel compilation was seen"  # each compile (or cache load) sets the pair
-    assert [option for _, option, _ in calls] == list(LOOP_LOAD_PRE) * (len(calls) // 2)
+    assert calls, "no kernel compilation was seen"  # each compile (or cache load) sets them
+    ours = [f"{name}={value}" for name, value, _ in KERNEL_LLVM_OPTIONS]
+    defaults = [f"{name}={default}" for name, _, default in KERNEL_LLVM_OPTIONS]
+    assert [option for _, option, _ in calls] == (ours + defaults) * (len(calls) // len(ours + defaults))
     assert all(locked for _, _, locked in calls)
 
 
-# A user's copy of the corrector, compiled after bmi_cspk compiled its own
-# (with an empty cache, so that it really compiles): LLVM's default applies
-# to it, and its cell loop stays scalar where ours is vectorised.
-_USER_COPY = """
+# After bmi_cspk compiled its kernels (with an empty cache, so that they really
+# compile), two user kernels, a copy of the corrector and a plain vector loop,
+# compile as they do under LLVM's defaults set explicitly: the kernels'
+# options are not left behind. The copies of the corrector differ from ours,
+# whose cell loop is vectorised.
+_USER_KERNELS = """
 import re
 from bmi_cspk.core import stages
 
-def packed(dispatcher):
+def instructions(dispatcher):
+    # the counts of packed double arithmetic and of all AVX instructions
     asm = "\\n".join(dispatcher.inspect_asm().values())
-    return len(re.findall(r"\\bv(?:add|sub|mul|div|max|min)pd\\s+%[yz]mm", asm))
+    return [len(re.findall(r"\\bv(?:add|sub|mul|div|max|min)pd\\s+%[yz]mm", asm)),
+            len(re.findall(r"^\\s+v\\w+", asm, re.MULTILINE))]
 
-ours = stages.lagrangian_corrector
-user = numba.njit(parallel=True, error_model="numpy")(ours.py_func)
-user.compile(ours.signatures[0])
-extra = {"ours": packed(ours), "user": packed(user)}
+def total(x):
+    s = 0
+    for i in range(x.size):
+        s += x[i]
+    return s
+
+def compiled_users_kernels():
+    corrector = numba.njit(parallel=True, error_model="numpy")(stages.lagrangian_corrector.py_func)
+    corrector.compile(stages.lagrangian_corrector.signatures[0])
+    loop = numba.njit(total)  # vectorised and interleaved by default
+    loop.compile("int64(int64[::1])")
+    return instructions(corrector) + instructions(loop)
+
+after = compiled_users_kernels()
+for default in ("-enable-load-in-loop-pre=1", "-force-vector-interleave=0"):  # LLVM's
+    llvmlite.binding.set_option("", default)
+extra = {"after": after, "defaults": compiled_users_kernels(),
+         "ours": instructions(stages.lagrangian_corrector)}
 """
 
 
-def test_the_kernels_llvm_option_does_not_reach_a_users_kernel(tmp_path):
-    out = _probe(after=_USER_COPY, NUMBA_NUM_THREADS="2", NUMBA_CACHE_DIR=str(tmp_path))
-    _assert_scoped(out["calls"])
-    # measured: 2074 packed ops in ours, 73 in the user's copy (numba 0.68.1, Xeon)
-    assert out["extra"]["ours"] > 4 * out["extra"]["user"], out["extra"]
+def test_the_kernels_llvm_options_do_not_reach_a_users_kernels(tmp_path):
+    out = _probe(after=_USER_KERNELS, NUMBA_NUM_THREADS="2", NUMBA_CACHE_DIR=str(tmp_path))
+    calls = out["calls"]
+    # the last two calls are the test's own, setting LLVM's defaults
+    _assert_scoped(calls[:-2])
+    extra = out["extra"]
+    assert extra["after"] == extra["defaults"], extra
+    # measured: 443 packed ops in ours, 73 in the user's copy (numba 0.68.1, Xeon)
+    assert extra["ours"][0] > 4 * extra["defaults"][0], extra
 
 
 # A parallel kernel starts numba's OpenMP threads; then the process sleeps and
