@@ -29,6 +29,7 @@ from bmi_cspk.core.specs import (
     parse_segments,
     segment_cells,
 )
+from bmi_cspk.core.timestep import DEFAULT_COURANT_RULE
 
 # The node fields that are the core's arrays, by the core's name of each.
 _SHARED_FIELDS = {"surface_water__depth": "depth", "topographic__elevation": "bed"}
@@ -543,7 +544,7 @@ class CsphTvdFlow(Component):
         mannings_n=0.0,
         rainfall_intensity=0.0,
         courant=0.5,
-        courant_rule="sum",
+        courant_rule=DEFAULT_COURANT_RULE,
         limiter="minmod",
         riemann="hll",
         boundaries=None,
@@ -571,8 +572,8 @@ class CsphTvdFlow(Component):
         courant : float, optional
             Courant number ``K`` of the time step (eq. 26), ``0 < K < 1``.
         courant_rule : str, optional
-            How (26) combines the x and y signal rates: ``"sum"`` (the
-            default) or ``"max"``, the faster direction alone (the core's
+            How (26) combines the x and y signal rates: ``"max"``, the faster
+            direction alone (the default), or ``"sum"`` (the core's
             ``courant_rule``).
         limiter : str, optional
             Slope limiter of the TVD stage (``"minmod"`` and the core's others).

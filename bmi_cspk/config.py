@@ -57,9 +57,9 @@ optional):
 ``courant``
     Courant number K of the time step (26), 0 < K < 1. Default 0.5.
 ``courant_rule``
-    How the time step (26) combines a cell's x and y signal rates: ``sum``
-    (the default) or ``max``, the faster direction alone, as the paper writes
-    (26) (:mod:`bmi_cspk.core.timestep`).
+    How the time step (26) combines a cell's x and y signal rates: ``max``
+    (the default), the faster direction alone, as the paper writes (26), or
+    ``sum``, up to half the step (:mod:`bmi_cspk.core.timestep`).
 ``end_time``
     Model end time in s, > 0. Default the largest float (no end).
 ``limiter``
@@ -132,7 +132,7 @@ from bmi_cspk.core.specs import (
     parse_segments,
     segment_cells,
 )
-from bmi_cspk.core.timestep import courant_rule_weight
+from bmi_cspk.core.timestep import DEFAULT_COURANT_RULE, courant_rule_weight
 
 if TYPE_CHECKING:
     from bmi_cspk.io import DEM
@@ -217,7 +217,7 @@ class Config:
     manning_n: float | Path | None = None
     chezy: float | None = None
     courant: float = 0.5
-    courant_rule: str = "sum"
+    courant_rule: str = DEFAULT_COURANT_RULE
     end_time: float = sys.float_info.max
     limiter: str = "minmod"
     riemann: str = "hll"

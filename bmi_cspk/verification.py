@@ -102,6 +102,7 @@ import numpy as np
 
 from . import analytic
 from .core.solver import CsphTvd, SolverInternalError
+from .core.timestep import DEFAULT_COURANT_RULE
 
 __all__ = [
     "DAM_BREAK_TIME",
@@ -241,7 +242,7 @@ def _result(case, quantity, nx, time, value, paper, kind, *, bar=None, note="", 
 # ------------------------------------------------------------------ helpers
 #: The time step of every solver the cases build: the Courant number K and the
 #: rule of (26) (:func:`time_step` changes them for :func:`courant_study`).
-_TIME_STEP = {"courant": 0.5, "courant_rule": "sum"}
+_TIME_STEP = {"courant": 0.5, "courant_rule": DEFAULT_COURANT_RULE}
 
 
 def _clear_runs():
@@ -251,7 +252,7 @@ def _clear_runs():
 
 
 @contextmanager
-def time_step(courant=0.5, courant_rule="sum"):
+def time_step(courant=0.5, courant_rule=DEFAULT_COURANT_RULE):
     """Inside the block every case runs at Courant number ``courant`` under
     ``courant_rule`` (checked by the solver). The run caches are emptied on
     entry and on exit, so runs at another step never mix with the default's."""

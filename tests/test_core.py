@@ -294,9 +294,11 @@ def test_viscous_decay_of_a_shear_flow():
     # HLLC keeps the shear layer (HLL's dissipation on the tangential momentum
     # would add a numerical viscosity of order c dy / 2, far above nu). The SPH
     # sum at displaced particles adds an O(tau) anti-viscosity on a curved
-    # shear profile (nu = 0, K = 0.5: the mode grows 0.6 % in 20 s), hence K = 0.1.
+    # shear profile (nu = 0, K = 0.5: the mode grows 0.6 % in 20 s), hence a step
+    # of K = 0.1 under the summed rule (26), which K = 0.05 under the default
+    # "max" rule matches here (x and y rates alike; at K = 0.1 the decay is 0.22 % off).
     s = CsphTvd(np.zeros((ny, 3)), L / ny, depth=1.0, hu=np.tile(u0[:, None], (1, 3)),
-                boundaries=PERIODIC_XY, viscosity=nu, riemann="hllc", courant=0.1)
+                boundaries=PERIODIC_XY, viscosity=nu, riemann="hllc", courant=0.05)
     t = 20.0
     s.run_until(t)
     k = 2 * np.pi / L

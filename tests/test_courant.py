@@ -1,6 +1,7 @@
-"""The time step (26) in 2-D: the ``courant_rule`` option (the directions'
-signal rates summed, the default, or the faster one alone) and the stability
-of the larger step the ``"max"`` rule takes (README, "The time step")."""
+"""The time step (26) in 2-D: the ``courant_rule`` option (the faster
+direction's signal rate alone, the default, or the directions' rates summed)
+and the stability of the larger step the ``"max"`` rule takes (README, "The
+time step")."""
 
 import math
 from pathlib import Path
@@ -43,8 +44,8 @@ def test_an_unknown_rule_is_refused_naming_the_option(rule):
 
 def test_the_config_takes_the_rule_and_refuses_an_unknown_one():
     grid = {"shape": [3, 4]}
-    assert build_solver(load_config({"grid": grid, "courant_rule": "max"})).courant_rule == "max"
-    assert build_solver(load_config({"grid": grid})).courant_rule == "sum"
+    assert build_solver(load_config({"grid": grid, "courant_rule": "sum"})).courant_rule == "sum"
+    assert build_solver(load_config({"grid": grid})).courant_rule == "max"
     with pytest.raises(ValueError, match="courant_rule: unknown rule 'diagonal'"):
         load_config({"grid": grid, "courant_rule": "diagonal"})
 
@@ -98,10 +99,10 @@ def _relief_dam(rule):
 def test_max_rule_dam_break_on_relief_with_closed_cells_stays_positive_and_bounded():
     s = _relief_dam("max")
     assert _run_checked(s, 300.0, 30.0) < 1e-13
-    default = _relief_dam("sum")
-    default.run_until(300.0)
-    # the larger step: up to twice the default's where both directions are as fast
-    assert 0.5 * default.n_steps < s.n_steps < 0.8 * default.n_steps
+    summed = _relief_dam("sum")
+    summed.run_until(300.0)
+    # the larger step: up to twice the summed rule's where both directions are as fast
+    assert 0.5 * summed.n_steps < s.n_steps < 0.8 * summed.n_steps
 
 
 def test_max_rule_floodplain_demo_stays_positive_and_bounded():
@@ -117,7 +118,7 @@ def test_verification_time_step_sets_every_run_and_never_mixes_them():
     default = verification.ritter_case(100, (180.0,))[0].value
     with verification.time_step(0.25):
         smaller = verification.ritter_case(100, (180.0,))[0].value
-    with verification.time_step(0.5, "max"):
+    with verification.time_step(0.5, "sum"):
         # a channel: the rules take the same steps
         assert verification.ritter_case(100, (180.0,))[0].value == default
     assert smaller != default
@@ -126,14 +127,15 @@ def test_verification_time_step_sets_every_run_and_never_mixes_them():
         verification.ritter_case(100, (180.0,))
 
 
-def test_max_rule_paraboloid_error_is_the_default_rules():
-    """The 2-D paraboloid at K = 0.5: the larger step loses nothing (measured
-    0.95 / 2.48 % against 0.976 / 2.49 % at T / 3T; at K = 0.6 under ``"max"``
-    the 3T error is 2.95 %, at 0.7 5.0 %)."""
-    default = [r.value for r in verification.paraboloid_case(100)]
+def test_max_rule_paraboloid_error_is_the_summed_rules():
+    """The 2-D paraboloid at K = 0.5: the default's larger step loses nothing
+    (measured 0.95 / 2.48 % against 0.976 / 2.49 % under ``"sum"`` at T / 3T;
+    at K = 0.6 under ``"max"`` the 3T error is 2.95 %, at 0.7 5.0 %)."""
     with verification.time_step(0.5, "max"):
         larger = [r.value for r in verification.paraboloid_case(100)]
-    assert all(m <= 1.01 * s for m, s in zip(larger, default)), (larger, default)
+    with verification.time_step(0.5, "sum"):
+        summed = [r.value for r in verification.paraboloid_case(100)]
+    assert all(m <= 1.01 * s for m, s in zip(larger, summed)), (larger, summed)
 
 
 SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"

@@ -125,7 +125,7 @@ def test_gauges_record_at_their_interval_when_the_steps_land_there(tmp_path):
         s.step(until=min(gauges.next_time(s.time), 1.0))
         if gauges.update(s):
             expected.append(s.sample([1.7, 12.4], [5.2, 9.9]))
-    assert s.n_steps > 8
+    assert s.n_steps > 4  # more steps than intervals: some steps end between the records
     np.testing.assert_array_equal(gauges.times, [0.0, 0.25, 0.5, 0.75, 1.0])
     for field in Gauges.FIELDS:
         np.testing.assert_array_equal(gauges[field], [e[field] for e in expected])

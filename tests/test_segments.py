@@ -79,7 +79,7 @@ def test_a_lake_at_rest_against_mixed_sides_stays_at_rest(south):
     depth = np.maximum(level - bed, 0.0)
     s = CsphTvd(bed, 1.0, depth=depth, boundaries={"west": "wall", "north": "open", "east": "wall",
                                                     "south": south, "segments": segments})
-    s.run_until(20.0)
+    s.run_until(30.0)
     assert s.n_steps > 100
     assert np.abs(s.hu).max() < 1e-12 and np.abs(s.hv).max() < 1e-12
     assert np.abs(s.depth - depth).max() < 1e-12
@@ -95,7 +95,7 @@ def test_a_flat_lake_at_rest_stays_at_rest_beside_quiet_inflow_and_depth_segment
         {"side": "north", "from": [10.0, 12], "to": [14.0, 12], "spec": {"discharge": 0.0}},
     ]
     s = CsphTvd(np.zeros((12, 14)), 1.0, depth=0.4, boundaries={"east": "open", "segments": segments})
-    s.run_until(20.0)
+    s.run_until(30.0)
     assert s.n_steps > 100
     assert np.abs(s.hu).max() < 1e-12 and np.abs(s.hv).max() < 1e-12
     assert np.abs(s.depth - 0.4).max() < 1e-12

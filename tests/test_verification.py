@@ -140,16 +140,16 @@ def test_paraboloid_exact_state_is_the_issues_oscillation():
 
 
 @pytest.mark.parametrize("period, standard", [
-    (1.0, 0.020),  # 0.98 %
-    (3.0, 0.042),  # 2.49 % (4.45 % before the bank mirror, the bed at the displaced particle,
-                   # films on smooth slopes and the dry-face pressure)
+    (1.0, 0.020),  # 0.95 % (0.98 % under the summed rule of (26))
+    (3.0, 0.042),  # 2.48 % (2.49 % summed; 4.45 % before the bank mirror, the bed at the displaced
+                   # particle, films on smooth slopes and the dry-face pressure)
 ])
 def test_paraboloid_l1_error_within_the_standard_scheme(period, standard):
     r = pick(v.paraboloid_case(100), f"L1 relative depth error, t = {period:g} T")
     assert r.bar == standard and r.value <= standard and r.passed
 
 
-@xfail("measured 2.49 % at N=100, t=3T; issue 13's aim 1.4 %")
+@xfail("measured 2.48 % at N=100, t=3T; issue 13's aim 1.4 %")
 def test_paraboloid_l1_error_meets_the_aim():
     # Issue 13's aim: an unstructured second-order flood code's 0.014 at N = 100, 3T.
     assert pick(v.paraboloid_case(100), "L1 relative depth error, t = 3 T").value <= 0.014
@@ -157,15 +157,16 @@ def test_paraboloid_l1_error_meets_the_aim():
 
 @pytest.mark.slow
 def test_paraboloid_second_order():
-    # 1.99 at t = 3T over N = 100/200 (errors 2.49 %, 0.63 %; 1.47 before)
+    # 1.95 at t = 3T over N = 100/200 (errors 2.48 %, 0.642 %; 1.99 under the summed rule
+    # of (26), 1.47 before issue 13)
     r = v.paraboloid_order()
     assert r.bar == 1.5 and r.value >= 1.5
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("period, standard", [
-    (1.0, 0.0064),  # 0.24 %
-    (3.0, 0.0105),  # 0.63 % (1.61 % before)
+    (1.0, 0.0064),  # 0.223 % (0.24 % summed)
+    (3.0, 0.0105),  # 0.642 % (0.63 % summed, 1.61 % before issue 13)
 ])
 def test_paraboloid_n200_within_the_standard_scheme(period, standard):
     assert pick(v.paraboloid_case(200), f"L1 relative depth error, t = {period:g} T").value <= standard

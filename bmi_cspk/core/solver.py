@@ -70,7 +70,7 @@ from .specs import (
     segment_cells,
 )
 from .sph import lattice_weights
-from .timestep import courant_rule_weight
+from .timestep import DEFAULT_COURANT_RULE, courant_rule_weight
 
 __all__ = ["CHECKPOINT_VERSION", "CsphTvd", "SolverInternalError", "landing_step", "read_checkpoint_extra"]
 
@@ -183,10 +183,10 @@ class CsphTvd:
         construction: the attribute ``closed`` is a read-only copy.
     courant : float
         Courant number K of (26), 0 < K < 1.
-    courant_rule : {"sum", "max"}
-        How (26) combines a cell's x and y signal rates: their sum (the
-        default, positive without the positivity factors) or the faster one,
-        (26) as the paper writes it (``timestep``).
+    courant_rule : {"max", "sum"}
+        How (26) combines a cell's x and y signal rates: the faster one, (26)
+        as the paper writes it (the default), or their sum (up to half the
+        step, positive without the positivity factors; ``timestep``).
     limiter : {"minmod", "vanleer", "mc", "superbee"}
     riemann : {"hll", "hllc", "rusanov"}
     gravity : float
@@ -215,8 +215,8 @@ class CsphTvd:
     """
 
     def __init__(self, bed, dx, dy=None, *, depth=0.0, hu=0.0, hv=0.0, boundaries="wall",
-                 closed=None, courant=0.5, courant_rule="sum", limiter="minmod", riemann="hll", gravity=9.81,
-                 manning_n=None, chezy=None, coriolis=None, wind=None, viscosity=0.0,
+                 closed=None, courant=0.5, courant_rule=DEFAULT_COURANT_RULE, limiter="minmod", riemann="hll",
+                 gravity=9.81, manning_n=None, chezy=None, coriolis=None, wind=None, viscosity=0.0,
                  dry_depth=1e-6, **unknown):
         if unknown:
             raise ValueError(f"unknown option(s) {sorted(unknown)}; CsphTvd takes depth, hu, hv, "
