@@ -445,7 +445,7 @@ def _timed_kernels(solver, kernels):
             k = kernels.setdefault(key, {"group": grp, "seconds": 0.0, "calls": 0, "bytes": 0})
             k["seconds"] += dt
             k["calls"] += 1
-            k["bytes"] += sum(a.nbytes for a in args if isinstance(a, np.ndarray))
+            k["bytes"] += sum(a.nbytes for a in _arrays(args))
             return out
         return wrapper
 
@@ -462,6 +462,15 @@ def _timed_kernels(solver, kernels):
         for module, name, function in originals:
             setattr(module, name, function)
         vars(solver).pop("_fill_theta_halo", None)
+
+
+def _arrays(args):
+    """The ndarrays among ``args``, those in (named) tuples included."""
+    for a in args:
+        if isinstance(a, tuple):
+            yield from _arrays(a)
+        elif isinstance(a, np.ndarray):
+            yield a
 
 
 def reference_bandwidth(nbytes=REFERENCE_BYTES, repeats=5):

@@ -786,12 +786,13 @@ class CsphTvd:
     def _advance(self, tau):
         g, hd, dx, dy = self.gravity, self.dry_depth, self.dx, self.dy
         fric = self.chezy if self._fric_kind == FRICTION_CHEZY else self.manning_n
-        common = (self._h0, self._hu0, self._hv0, self._u0, self._v0, self._bp, self._closed_u8,
-                  self.source,
-                  self.force_x, self.force_y, self._fric_kind, fric, self.coriolis,
-                  self.wind_stress_x, self.wind_stress_y, self.viscosity, self._wx, self._wy)
-        stages.lagrangian_predictor(tau, *common, g, hd, dx, dy, self._hp, self._dxp, self._dyp,
-                                    self._bad)
+        start = stages.StepStart(self._h0, self._hu0, self._hv0, self._u0, self._v0, self._bp,
+                                 self._closed_u8)
+        forcing = stages.Forcing(self.source, self.force_x, self.force_y, self._fric_kind, fric,
+                                 self.coriolis, self.wind_stress_x, self.wind_stress_y, self.viscosity)
+        lattice = stages.Lattice(dx, dy, g, hd, self._wx, self._wy, self._mx, self._my, self._inv_hs)
+        predicted = stages.Particles(self._hp, self._dxp, self._dyp)
+        stages.lagrangian_predictor(tau, start, forcing, lattice, predicted, self._bad)
         if self._any_tile(self._bad.any()):
             self._report_bad_inputs()  # raises before the state is touched
         self._fill_stage_halo(self._hp, self._h0, 1.0, 1.0)
@@ -800,10 +801,10 @@ class CsphTvd:
         self._exchange(self._hp, self._dxp, self._dyp)
         self._follow_outfalls(self._hp, self._hu0, self._hv0, False)
 
-        stages.lagrangian_corrector(tau, *common, self._mx, self._my, self._inv_hs, g, hd, dx, dy,
-                                    self._hp, self._dxp, self._dyp, self._h1, self._hu1,
-                                    self._hv1, self._dx1, self._dy1, self._row, self._pair_e,
-                                    self._pair_n, self._pair_ne, self._pair_nw)
+        stages.lagrangian_corrector(
+            tau, start, forcing, lattice, predicted,
+            stages.Corrected(self._h1, self._hu1, self._hv1, self._dx1, self._dy1), self._row,
+            stages.PairFactors(self._pair_e, self._pair_n, self._pair_ne, self._pair_nw))
         applied_source = float(self._row.sum()) * dx * dy
         self._fill_stage_halo(self._h1, self._h0, 1.0, 1.0)
         self._fill_stage_halo(self._hu1, self._hu0, -1.0, 1.0)

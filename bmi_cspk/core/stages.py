@@ -16,6 +16,7 @@ cell values with zero displacement.
 """
 
 import math
+from collections import namedtuple
 
 from numba import njit, prange
 
@@ -33,6 +34,27 @@ MAX_DISPLACEMENT = 0.4
 # Positivity factors leave this fraction of a cell's water in place, so that
 # round-off in the flux sum can never drive a depth below zero.
 POSITIVITY_MARGIN = 1e-12
+# The sub-steps' named inputs and outputs (numba passes a named tuple of
+# arrays and numbers as it is; the kernels unpack them before their loops).
+#: The tiles of the step's start ``<q>^n``: depth, discharges, velocity
+#: ``U^n`` (``boundaries.halo_velocity`` in the halo), bed and closed mask
+#: (``uint8``).
+StepStart = namedtuple("StepStart", "h hu hv u v bed closed")
+#: The per-cell inputs of (8) (``(ny, nx)`` arrays: source Q, external
+#: force F, friction coefficient of ``friction_law`` (``forces``), wind
+#: stress) and its scalars (Coriolis f, viscosity nu).
+Forcing = namedtuple("Forcing", "source force_x force_y friction_law friction coriolis wind_x wind_y viscosity")
+#: The lattice: cell sizes, gravity, the dry depth of the desingularised
+#: velocities, the static weights ``wx, wy`` of (13), its normalisation
+#: ``mx, my`` and ``1 / hs`` (``sph.lattice_weights``).
+Lattice = namedtuple("Lattice", "dx dy gravity dry_depth wx wy mx my inv_hs")
+#: A sub-step's particles: depth, and displacement from the centres.
+Particles = namedtuple("Particles", "h disp_x disp_y")
+#: The corrector's particles, with their discharges.
+Corrected = namedtuple("Corrected", "h hu hv disp_x disp_y")
+#: The corrector's scratch of pair factors (``lagrangian_corrector``).
+PairFactors = namedtuple("PairFactors", "e n ne nw")
+
 # A neighbour's role in the mirror rule of the gradient (``_bank_mirror``):
 # neither, a dry bank, or a real particle. An integer, not two flags: numba's
 # parfor analysis counts every boolean taken out of a returned tuple as an
@@ -262,20 +284,22 @@ def _block_gradient(x, y, role):
 
 
 @sweep_kernel(**KERNEL)
-def lagrangian_predictor(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
-                         fric_kind, fric, coriolis, wsx, wsy, nu, wx, wy,
-                         g, h_dry, dx, dy, hp, dxp, dyp, bad):
+def lagrangian_predictor(tau, start, forcing, lattice, predicted, bad):
     """Predictor (14)-(16): particles at the centres move to ``t + tau/2``.
 
-    Writes ``hp = H^{n+1/2}`` and the predicted displacements
-    ``dxp, dyp = r^{n+1/2} - r0 = tau/4 (U^{n+1/2} + U^n)``. With the particles
-    at the centres the SPH gradient (13) reduces to the static lattice weights
-    ``wx, wy``. ``bad[j]`` counts the active cells of row j whose inputs
-    (source, forces, friction, wind) are not finite, checked here where they
-    are read anyway; only work tiles are written, so the caller can raise with
-    the state untouched. ``closed`` is the mask as ``uint8``; ``u0, v0`` is
-    ``U^n`` (``boundaries.halo_velocity`` in the halo).
+    From the step's start (``StepStart``) under ``forcing`` (``Forcing``) on
+    ``lattice`` (``Lattice``), writes the ``predicted`` particles
+    (``Particles``): ``H^{n+1/2}`` and the displacements ``r^{n+1/2} - r0 =
+    tau/4 (U^{n+1/2} + U^n)``. With the particles at the centres the SPH
+    gradient (13) reduces to the static lattice weights ``wx, wy``. ``bad[j]``
+    counts the active cells of row j whose inputs (source, forces, friction,
+    wind) are not finite, checked here where they are read anyway; only work
+    tiles are written, so the caller can raise with the state untouched.
     """
+    h0, hu0, hv0, u0, v0, bp, closed = start
+    source, fx, fy, fric_kind, fric, coriolis, wsx, wsy, nu = forcing
+    dx, dy, g, h_dry, wx, wy, _, _, _ = lattice
+    hp, dxp, dyp = predicted
     nyp, nxp = h0.shape
     ny, nx = nyp - 2 * G, nxp - 2 * G
     half = 0.5 * tau
@@ -418,29 +442,33 @@ def _bed_gradient_shift(bxx, byy, bxy, real_x, real_y, real_xy, d_x, d_y, ax, ay
 
 
 @sweep_kernel(**KERNEL)
-def lagrangian_corrector(tau, h0, hu0, hv0, u0, v0, bp, closed, source, fx, fy,
-                         fric_kind, fric, coriolis, wsx, wsy, nu, wx, wy,
-                         mx, my, inv_hs, g, h_dry, dx, dy, hp, dxp, dyp,
-                         h1, hu1, hv1, dx1, dy1, row_source, pair_e, pair_n, pair_ne, pair_nw):
+def lagrangian_corrector(tau, start, forcing, lattice, predicted, corrected, row_source, pairs):
     """Corrector (17)-(20): the step's Lagrangian values ``<q>^{n+1}``.
 
-    The SPH gradient is evaluated at the predicted positions ``r^{n+1/2}``
-    (moving-particle kernel gradients, see ``sph``). Writes ``h1, hu1, hv1``
-    and the displacement of the particles at ``t + tau/2``,
-    ``dx1, dy1 = (r^n + r^{n+1})/2 - r0 = tau/4 (U^{n+1} + U^n)``, which the
-    Eulerian reconstruction uses. ``row_source[j]`` receives the applied
-    source depth (sum of ``tau sigma`` over row j). Arguments as for
-    ``lagrangian_predictor``, with its outputs ``hp, dxp, dyp``.
+    The SPH gradient is evaluated at the ``predicted`` positions
+    ``r^{n+1/2}`` (moving-particle kernel gradients, see ``sph``). Writes the
+    ``corrected`` particles (``Corrected``): ``<H>, <HU>^{n+1}`` and the
+    displacement of the particles at ``t + tau/2``, ``(r^n + r^{n+1})/2 - r0
+    = tau/4 (U^{n+1} + U^n)``, which the Eulerian reconstruction uses.
+    ``row_source[j]`` receives the applied source depth (sum of ``tau sigma``
+    over row j). The other arguments are those of ``lagrangian_predictor``
+    and its output; ``pairs`` (``PairFactors``) is the scratch below.
 
     A pair of neighbours shares its kernel gradient (up to the sign), so each
     pair's square root and division are taken once: the rows are cut into
-    ``nb`` blocks, one per scratch row of ``pair_e`` (``(nb, nxp)``) and of
-    ``pair_n, pair_ne, pair_nw`` (``(nb, 2, nxp)``), and a block walks its rows
-    upwards, keeping the factors of the pairs with the row above
-    (``pair_n[b, jj & 1]``: north, ``pair_ne``, ``pair_nw``) for the next row,
+    ``nb`` blocks, one per scratch row of ``pairs.e`` (``(nb, nxp)``) and of
+    ``pairs.n, pairs.ne, pairs.nw`` (``(nb, 2, nxp)``), and a block walks its
+    rows upwards, keeping the factors of the pairs with the row above
+    (``pairs.n[b, jj & 1]``: north, ``ne``, ``nw``) for the next row,
     to which they are its south, south-west and south-east pairs. The result
     is bit for bit that of taking all eight gradients per cell.
     """
+    h0, hu0, hv0, u0, v0, bp, closed = start
+    source, fx, fy, fric_kind, fric, coriolis, wsx, wsy, nu = forcing
+    dx, dy, g, h_dry, wx, wy, mx, my, inv_hs = lattice
+    hp, dxp, dyp = predicted
+    h1, hu1, hv1, dx1, dy1 = corrected
+    pair_e, pair_n, pair_ne, pair_nw = pairs
     nyp, nxp = h0.shape
     ny, nx = nyp - 2 * G, nxp - 2 * G
     nb = pair_e.shape[0]
