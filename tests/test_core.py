@@ -287,6 +287,26 @@ def test_inertial_oscillation_with_coriolis():
     assert math.hypot(s.hu[1, 1], s.hv[1, 1]) == pytest.approx(10.0, rel=1e-4)
 
 
+@pytest.mark.parametrize("nx", [1, 3, 4, 7, 13])
+def test_the_volume_is_taken_alike_everywhere_so_no_edit_is_booked_without_one(nx):
+    # load_tile, apply_fluxes and volume() sum the depth in one order
+    # (stages._open_row_volume): without edits from outside, the start of a step
+    # finds exactly the volume the last one left, and books no edit
+    rng = np.random.default_rng(nx)
+    ny = 9
+    bed = rng.normal(0.0, 0.2, (ny, nx))
+    closed = rng.random((ny, nx)) < 0.2
+    s = CsphTvd(bed, 1.0, depth=np.maximum(0.0, 0.5 - bed), closed=closed, boundaries="open",
+                manning_n=0.03)
+    for _ in range(30):
+        s.step()
+        assert s.volume() == pytest.approx(float(np.sum(s.depth, where=~closed)), rel=1e-14)
+    assert s.mass_balance["external_edits"] == 0.0
+    s.depth[~closed] += 0.01
+    s.step()
+    assert s.mass_balance["external_edits"] == pytest.approx(0.01 * (~closed).sum(), rel=1e-13)
+
+
 def test_viscous_decay_of_a_shear_flow():
     ny, L, nu = 32, 32.0, 0.5
     y = (np.arange(ny) + 0.5) * L / ny

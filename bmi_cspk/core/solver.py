@@ -473,6 +473,7 @@ class CsphTvd:
         self._fx = np.zeros((3, ny, nx + 1))
         self._fy = np.zeros((3, ny + 1, nx))
         self._row = np.zeros(ny)
+        self._row_volume = np.zeros(ny)
         self._row_rate = np.zeros(ny)
         self._ghost_rate = 0.0
         # 1/dx, 1/dy in (26), 0 along a direction of a single cell (as ``load_tile``)
@@ -573,12 +574,18 @@ class CsphTvd:
         return self._global_sum(self._tile_volume())
 
     def _tile_volume(self):
-        return float(np.sum(self.depth, where=self._open)) * self.dx * self.dy
+        stages.open_water_rows(self.depth, self._closed_u8, self._row_volume)
+        return self._rows_volume()
 
-    def _book_external_edits(self):
+    def _rows_volume(self):
+        """The tile's volume from ``_row_volume``, as a kernel has just left it."""
+        return float(self._row_volume.sum()) * self.dx * self.dy
+
+    def _book_external_edits(self, now=None):
         """Book the volume ``depth`` gained from outside since the solver last
-        changed it (BMI ``set_value``, direct edits of ``s.depth``)."""
-        now = self._tile_volume()
+        changed it (BMI ``set_value``, direct edits of ``s.depth``); ``now``
+        is the tile's volume when the caller has just taken it."""
+        now = self._tile_volume() if now is None else now
         self._external += now - self._volume_left
         self._volume_left = now
 
@@ -650,12 +657,13 @@ class CsphTvd:
             raise SolverInternalError(f"{self._failure} (the state is the failed step's; load a "
                                       "checkpoint or build a new solver to go on)")
         self._shape_guard()
-        self._book_external_edits()
         stages.load_tile(self.depth, self.hu, self.hv, self.bed, self._closed_u8, self.dx, self.dy,
                          self.gravity, self.dry_depth, self._h0, self._hu0, self._hv0, self._bp,
-                         self._u0, self._v0, self._bad, self._row_rate, self._courant_cross)
+                         self._u0, self._v0, self._bad, self._row_rate, self._courant_cross,
+                         self._row_volume)
         if self._any_tile(self._bad.any()):
             self._report_bad_state()
+        self._book_external_edits(self._rows_volume())
         fill_bed_ghosts(self._bp, self._closed_u8, self._h0, self._edge)
         self._fill_halo(self._h0, 1.0, 1.0)
         self._fill_halo(self._hu0, -1.0, 1.0)
@@ -833,7 +841,8 @@ class CsphTvd:
         self._exchange(self._theta)
         stages.limit_mass_fluxes(self._fx, self._fy, self._theta)
         stages.apply_fluxes(tau, dx, dy, hd, self._h1, self._hu1, self._hv1, self._closed_u8,
-                            self._fx, self._fy, self._theta, self.depth, self.hu, self.hv, self._bad)
+                            self._fx, self._fy, self._theta, self.depth, self.hu, self.hv, self._bad,
+                            self._row_volume)
         if self._any_tile(self._bad.any()):
             self._report_internal_failure(tau)
         inflow, outflow = stages.boundary_exchange(self._fx, self._fy, self._halo_kinds, tau, dx, dy)
@@ -843,7 +852,8 @@ class CsphTvd:
         if self._infiltration is not None:
             # after the update, so that the water a cell can lose includes the step's rain and inflow
             self._infiltrated += self._infiltration.apply(tau, self.depth, self.hu, self.hv, self._open) * dx * dy
-        self._volume_left = self._tile_volume()
+        # the update's rows, or the depth again where infiltration changed it since
+        self._volume_left = self._rows_volume() if self._infiltration is None else self._tile_volume()
         self.last_dt = tau
         self.n_steps += 1
 

@@ -75,7 +75,7 @@ HELPER = {"cache": True, "error_model": "numpy", "forceinline": True}
 
 @sweep_kernel(**KERNEL)
 def load_tile(depth, hu, hv, bed, closed, dx, dy, g, h_dry, h0, hu0, hv0, bp, u0, v0, bad,
-              row_rate, cross):
+              row_rate, cross, row_volume):
     """Copy the state into the physical part of the tiles with its velocity
     ``U^n`` (``u0, v0``, read by both sub-steps), check it, and take the
     largest signal rate of each row.
@@ -91,7 +91,8 @@ def load_tile(depth, hu, hv, bed, closed, dx, dy, g, h_dry, h0, hu0, hv0, bp, u0
     positivity of the 2-D update without the positivity factors requires,
     ``tau <= K / max(2 (|u|/dx + |v|/dy), (|u|+c)/dx + (|v|+c)/dy)``, or the
     faster direction alone (``cross = 0``). A direction with a single cell
-    contributes nothing (``ny = 1`` is a 1-D channel).
+    contributes nothing (``ny = 1`` is a 1-D channel). ``row_volume[j]`` is
+    the row's water depth summed (``_open_row_volume``).
     """
     ny, nx = depth.shape
     ax = 1.0 / dx if nx > 1 else 0.0
@@ -114,6 +115,7 @@ def load_tile(depth, hu, hv, bed, closed, dx, dy, g, h_dry, h0, hu0, hv0, bp, u0
             v0[jj, ii] = 0.0 if cl else velocity(h, hv[j, i], h_dry)
         bad[j] = nbad
         row_rate[j] = _row_signal_rate(j, h0, u0, v0, closed, ax, ay, g, h_dry, cross)
+        row_volume[j] = _open_row_volume(depth, closed, j)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"nnan", "nsz", "reassoc"})
@@ -650,7 +652,7 @@ def limit_mass_fluxes(fx, fy, theta):
 
 
 @sweep_kernel(**KERNEL)
-def apply_fluxes(tau, dx, dy, h_dry, h1, hu1, hv1, closed, fx, fy, theta, depth, hu, hv, bad):
+def apply_fluxes(tau, dx, dy, h_dry, h1, hu1, hv1, closed, fx, fy, theta, depth, hu, hv, bad, row_volume):
     """Update (22): ``q^{n+1} = <q>^{n+1} - tau/h (flux differences)``, into the
     unpadded state arrays, with the mass fluxes already limited and the
     momentum fluxes limited here by the same donor factors. Both directions
@@ -658,7 +660,8 @@ def apply_fluxes(tau, dx, dy, h_dry, h1, hu1, hv1, closed, fx, fy, theta, depth,
     identically. Closed cells are left as they are. ``bad[j]`` counts the
     active cells of row j whose update is not finite (a NaN depth would be
     written as a dry cell): the solver's own failure, as its inputs were
-    checked, which the caller reports as such."""
+    checked, which the caller reports as such. ``row_volume[j]`` is the new
+    depth of row j summed (``_open_row_volume``)."""
     ny, nx = depth.shape
     rx = tau / dx
     ry = tau / dy
@@ -691,6 +694,37 @@ def apply_fluxes(tau, dx, dy, h_dry, h1, hu1, hv1, closed, fx, fy, theta, depth,
             hv[j, i] = hv[j, i] if cl else (m_v if wet else 0.0)
             nbad += 0 if (cl | (math.isfinite(h) & math.isfinite(m_u) & math.isfinite(m_v))) else 1
         bad[j] = nbad
+        row_volume[j] = _open_row_volume(depth, closed, j)
+
+
+@njit(**HELPER)
+def _open_row_volume(depth, closed, j):
+    """The sum of ``depth`` (unpadded) over the cells of row j that are not
+    closed (``closed`` the padded mask as ``uint8``): a row of the solver's
+    volume. Summed in a fixed order, four running sums over the columns by
+    their remainder modulo 4, added pairwise at the end, so the same bits for
+    any thread count and host, and wherever it is taken (``load_tile`` and
+    ``apply_fluxes`` take it from the row they have just read or written, so
+    the volume the budget needs twice a step costs no pass of its own:
+    numpy's masked sum took 1.4 ms a call at N = 1024, 2.7 ns/cell of the
+    step)."""
+    nx = depth.shape[1]
+    s0 = s1 = s2 = s3 = 0.0
+    for i in range(0, nx - 3, 4):
+        s0 += 0.0 if closed[j + G, i + G] != 0 else depth[j, i]
+        s1 += 0.0 if closed[j + G, i + G + 1] != 0 else depth[j, i + 1]
+        s2 += 0.0 if closed[j + G, i + G + 2] != 0 else depth[j, i + 2]
+        s3 += 0.0 if closed[j + G, i + G + 3] != 0 else depth[j, i + 3]
+    for i in range(nx - nx % 4, nx):
+        s0 += 0.0 if closed[j + G, i + G] != 0 else depth[j, i]
+    return (s0 + s1) + (s2 + s3)
+
+
+@sweep_kernel(**KERNEL)
+def open_water_rows(depth, closed, row_volume):
+    """``row_volume[j] = _open_row_volume(depth, closed, j)`` for every row."""
+    for j in prange(0, depth.shape[0]):
+        row_volume[j] = _open_row_volume(depth, closed, j)
 
 
 @njit(cache=True)
