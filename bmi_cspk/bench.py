@@ -532,9 +532,10 @@ VECTOR_FEATURES = ("sse4.2", "avx", "avx2", "fma", "avx512f", "avx512dq", "avx51
 
 
 def _vector_target():
-    """What numba compiles the kernels for: the CPU name LLVM targets (the
-    host's, or ``NUMBA_CPU_NAME``'s) and the vector extensions the host has
-    (``vector_extensions``) and the code may use (the target's)."""
+    """What numba compiles the kernels for, the CPU name LLVM targets (the
+    host's, or ``NUMBA_CPU_NAME``'s, whose own extensions the code then uses:
+    AVX2 for ``haswell``), and the vector extensions the host has
+    (``vector_extensions``)."""
     import llvmlite.binding as llvm
     from numba.core import config
 
@@ -670,8 +671,8 @@ def format_report(record, table=True):
     False: ``main`` prints its rows as they come), compile times, profile, bars."""
     m = record["machine"]
     lines = [f"bmi_cspk benchmark: circular dam break, {m['cpu_model']}, "
-             f"{m['usable_cpus']} CPU(s), {m['numba_threads']} numba thread(s), compiled for "
-             f"{m['numba_cpu_name']} ({' '.join(m['vector_extensions'])})"
+             f"{m['usable_cpus']} CPU(s) with {' '.join(m['vector_extensions'])}, "
+             f"{m['numba_threads']} numba thread(s), compiled for {m['numba_cpu_name']}"
              + (f", OMP_WAIT_POLICY={m['omp_wait_policy']}" if m.get("omp_wait_policy") else "")]
     src = record.get("source")
     if src:
