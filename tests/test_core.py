@@ -581,11 +581,31 @@ def test_manning_friction_of_a_subnormal_film_is_finite():
     from bmi_cspk.core.forces import FRICTION_K_MAX, FRICTION_MANNING, friction_coefficient
     assert friction_coefficient(FRICTION_MANNING, 0.03, 5e-324, 0.0, 9.81) == 0.0
     k = friction_coefficient(FRICTION_MANNING, 0.03, 5e-324, 1.0, 9.81)
-    assert k == FRICTION_K_MAX  # finite, and its square too
-    # above the underflow, the same number bit for bit as num / den
+    # finite, and its square too; that of the floor depth 2^-189, far above
+    # any stopping force a step needs (t k > 1e60 for t > 1e-13 s)
+    from bmi_cspk.core.forces import CBRT_MIN
+    assert math.isfinite(k * k) and k <= FRICTION_K_MAX
+    assert k == friction_coefficient(FRICTION_MANNING, 0.03, CBRT_MIN, 1.0, 9.81) > 1e73
+    # above the underflow, the same number bit for bit as num h^(-4/3)
     h = 1e-3
-    from bmi_cspk.core.forces import cbrt_positive
-    assert friction_coefficient(FRICTION_MANNING, 0.03, h, 1.0, 9.81) == 9.81 * 1.0 * 0.03**2 / (h * cbrt_positive(h))
+    from bmi_cspk.core.forces import inverse_four_thirds
+    assert friction_coefficient(FRICTION_MANNING, 0.03, h, 1.0, 9.81) == 9.81 * 1.0 * 0.03**2 * inverse_four_thirds(h)
+
+
+def test_inverse_four_thirds_is_within_a_few_ulp_over_its_range():
+    # Manning's depth factor h^(-4/3), by multiplications only; the reference is
+    # the power to 50 digits (decimal). Measured worst: 8.1e-16 (3.7 ulp).
+    import decimal
+
+    from bmi_cspk.core.forces import CBRT_MIN, inverse_four_thirds
+
+    decimal.getcontext().prec = 50
+    rng = np.random.default_rng(7)
+    x = np.exp(rng.uniform(np.log(CBRT_MIN), np.log(2.0**189), 5000))
+    x = np.concatenate([x, 2.0 ** np.arange(-189, 190), [8.0 * (1.0 - 2.0**-53), 1.0 - 2.0**-53]])
+    for v in x:
+        exact = decimal.Decimal(float(v)) ** (decimal.Decimal(-4) / 3)
+        assert abs(decimal.Decimal(inverse_four_thirds(float(v))) / exact - 1) < decimal.Decimal("1e-15"), v
 
 
 def test_a_channel_keeps_its_transverse_momentum_exactly_zero():
