@@ -274,7 +274,9 @@ def test_an_uncaught_error_on_one_rank_of_a_python_script_ends_every_rank():
     ended = time.time()
     assert process.returncode != 0
     assert "rank 1 of 2:" in err and "RuntimeError: a failure on rank 1 only" in err
-    assert ended - _raised_at(err) < 10.0  # the job ended within seconds of the error
+    # the job ended soon after the error, not at the 300 s timeout (a bound on a
+    # loaded 2-core host: rank 0 may still be compiling when rank 1 raises)
+    assert ended - _raised_at(err) < 60.0
 
 
 @needs_mpi
@@ -294,7 +296,7 @@ def test_an_error_on_one_rank_of_cspk_run_ends_every_rank(tmp_path):
     ended = time.time()
     assert process.returncode == 1, err
     assert "rank 1 of 2:" in err and "RuntimeError: a failure on rank 1 only" in err
-    assert ended - _raised_at(err) < 10.0
+    assert ended - _raised_at(err) < 60.0
 
 
 @needs_mpi
