@@ -532,17 +532,19 @@ VECTOR_FEATURES = ("sse4.2", "avx", "avx2", "fma", "avx512f", "avx512dq", "avx51
 
 
 def _vector_target():
-    """What numba compiles the kernels for, the CPU name LLVM targets (the
-    host's, or ``NUMBA_CPU_NAME``'s, whose own extensions the code then uses:
-    AVX2 for ``haswell``), and the vector extensions the host has
-    (``vector_extensions``)."""
+    """What numba compiles the kernels for: the CPU name LLVM targets (the
+    host's, or ``NUMBA_CPU_NAME``'s), the features it may use
+    (``numba_cpu_features``: ``NUMBA_CPU_FEATURES``, or None for the host's,
+    which numba passes even under another ``NUMBA_CPU_NAME``, so that
+    ``haswell`` alone still makes AVX-512 code on an AVX-512 host), and the
+    vector extensions the host has (``vector_extensions``)."""
     import llvmlite.binding as llvm
     from numba.core import config
 
     host = llvm.get_host_cpu_features()
     has = [f for f in VECTOR_FEATURES if host.get(f, False)]
     return {"numba_cpu_name": config.CPU_NAME or llvm.get_host_cpu_name(),
-            "vector_extensions": has}
+            "numba_cpu_features": config.CPU_FEATURES, "vector_extensions": has}
 
 
 def _cpu_model():
@@ -672,7 +674,8 @@ def format_report(record, table=True):
     m = record["machine"]
     lines = [f"bmi_cspk benchmark: circular dam break, {m['cpu_model']}, "
              f"{m['usable_cpus']} CPU(s) with {' '.join(m['vector_extensions'])}, "
-             f"{m['numba_threads']} numba thread(s), compiled for {m['numba_cpu_name']}"
+             f"{m['numba_threads']} numba thread(s), compiled for {m['numba_cpu_name']} "
+             f"({m.get('numba_cpu_features') or 'with the host features'})"
              + (f", OMP_WAIT_POLICY={m['omp_wait_policy']}" if m.get("omp_wait_policy") else "")]
     src = record.get("source")
     if src:

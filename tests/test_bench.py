@@ -47,6 +47,9 @@ def test_quick_run_writes_a_complete_record(quick_record):
     assert m["cpu_model"] and m["numba_threads"] >= 1
     # x86-64 hosts have SSE4.2 at least; the target is named (AVX2 and AVX-512 hosts differ)
     assert m["numba_cpu_name"] and "sse4.2" in m["vector_extensions"]
+    # and the features the code may use: numba passes the host's unless told (None)
+    from numba.core import config
+    assert m["numba_cpu_features"] == config.CPU_FEATURES
     assert r["source"] is None or len(r["source"]["commit"]) == 40
 
 
