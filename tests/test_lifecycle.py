@@ -261,8 +261,9 @@ s.run_until(1.0)  # rank 0 waits here for rank 1's halo
 
 
 def _raised_at(err):
-    (line,) = [line for line in err.splitlines() if line.startswith("raising at ")]
-    return float(line.split()[-1])
+    lines = [line for line in err.splitlines() if line.startswith("raising at ")]
+    assert len(lines) == 1, err[-3000:]
+    return float(lines[0].split()[-1])
 
 
 @needs_mpi
@@ -272,11 +273,13 @@ def test_an_uncaught_error_on_one_rank_of_a_python_script_ends_every_rank():
     process = _start([MPIEXEC, "-n", "2", sys.executable, "-c", _RAISE_ON_RANK_1])
     _, err = _end(process, 300)  # a cold numba cache compiles in both ranks first
     ended = time.time()
-    assert process.returncode != 0
-    assert "rank 1 of 2:" in err and "RuntimeError: a failure on rank 1 only" in err
+    # (every assertion shows the ranks' stderr: this test failed twice in full runs
+    # started from an empty numba cache, and passed alone, cold and warm)
+    assert process.returncode != 0, err[-3000:]
+    assert "rank 1 of 2:" in err and "RuntimeError: a failure on rank 1 only" in err, err[-3000:]
     # the job ended soon after the error, not at the 300 s timeout (a bound on a
     # loaded 2-core host: rank 0 may still be compiling when rank 1 raises)
-    assert ended - _raised_at(err) < 60.0
+    assert ended - _raised_at(err) < 60.0, err[-3000:]
 
 
 @needs_mpi
@@ -296,7 +299,7 @@ def test_an_error_on_one_rank_of_cspk_run_ends_every_rank(tmp_path):
     ended = time.time()
     assert process.returncode == 1, err
     assert "rank 1 of 2:" in err and "RuntimeError: a failure on rank 1 only" in err
-    assert ended - _raised_at(err) < 60.0
+    assert ended - _raised_at(err) < 60.0, err[-3000:]
 
 
 @needs_mpi
