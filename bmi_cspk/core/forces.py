@@ -78,7 +78,9 @@ def velocity(h, hu, h_dry):
 # (module constants: a power computed in the kernel would be a call there,
 # which stops the vectoriser before it is folded).
 _CBRT_STEPS = tuple((2.0 ** (3 * k), 2.0**k) for k in (32, 16, 8, 4, 2, 1))
-_S32, _S16, _S8, _S4, _S2, _S1 = _CBRT_STEPS
+# The same with the root's power of two inverted, so that ``_cbrt_reduce``
+# carries ``x^(-1/3)``'s scale instead of ``x^(1/3)``'s (``inverse_four_thirds``).
+_INV_CBRT_STEPS = tuple((big, 1.0 / root) for big, root in _CBRT_STEPS)
 #: The smallest argument of ``cbrt_positive``, 2^-189.
 CBRT_MIN = 2.0**-189
 
@@ -95,6 +97,23 @@ def _cbrt_reduce(m, scale, step):
     m = m * (1.0 / big) if up else (m * big if down else m)
     scale = scale * root if up else (scale * (1.0 / root) if down else scale)
     return m, scale
+
+
+@njit(**FAST)
+def _reduce_to_octave(x, steps):
+    """``(m, scale)`` with ``x = m 2^(3k)`` and ``m`` in ``[1, 8)``, by exact
+    powers of two, for ``x`` in ``[2^-189, 2^189]``: ``scale = 2^k`` with
+    ``_CBRT_STEPS`` (``x^(1/3) = scale m^(1/3)``), ``2^-k`` with
+    ``_INV_CBRT_STEPS``."""
+    s32, s16, s8, s4, s2, s1 = steps
+    m, scale = _cbrt_reduce(x, 1.0, s32)
+    m, scale = _cbrt_reduce(m, scale, s16)
+    m, scale = _cbrt_reduce(m, scale, s8)
+    m, scale = _cbrt_reduce(m, scale, s4)
+    m, scale = _cbrt_reduce(m, scale, s2)
+    m, scale = _cbrt_reduce(m, scale, s1)
+    low = m < 1.0
+    return (m * 8.0 if low else m), (scale * (1.0 / s1[1]) if low else scale)
 
 
 # Veltkamp's splitting constant for binary64, 2^27 + 1
@@ -128,15 +147,7 @@ def cbrt_positive(x):
     ``m - y^3`` computed exactly (``two_product``). The result is within half
     an ulp and a hair of the true root on every host, so exact cubes give
     their exact root. ``x <= 0`` gives 0."""
-    m, scale = _cbrt_reduce(x, 1.0, _S32)
-    m, scale = _cbrt_reduce(m, scale, _S16)
-    m, scale = _cbrt_reduce(m, scale, _S8)
-    m, scale = _cbrt_reduce(m, scale, _S4)
-    m, scale = _cbrt_reduce(m, scale, _S2)
-    m, scale = _cbrt_reduce(m, scale, _S1)
-    low = m < 1.0
-    m = m * 8.0 if low else m
-    scale = scale * 0.5 if low else scale
+    m, scale = _reduce_to_octave(x, _CBRT_STEPS)
     # quartic fit of cbrt on [1, 8), relative error 5e-3
     y = 0.648113736 + m * (0.422924391 + m * (-0.0733267142
                                               + m * (0.00796603547 - 0.000347020774 * m)))
@@ -152,13 +163,6 @@ def cbrt_positive(x):
     return scale * y if x > 0.0 else 0.0
 
 
-# The range reduction of ``inverse_four_thirds``: the steps of ``cbrt_positive``
-# with the root's power of two inverted, so that ``_cbrt_reduce`` carries
-# ``x^(-1/3)``'s scale instead of ``x^(1/3)``'s.
-_INV_CBRT_STEPS = tuple((big, 1.0 / root) for big, root in _CBRT_STEPS)
-_R32, _R16, _R8, _R4, _R2, _R1 = _INV_CBRT_STEPS
-
-
 @njit(**FAST)
 def inverse_four_thirds(x):
     """``x^(-4/3)`` for ``x`` in ``[2^-189, 2^189]``, Manning's depth factor
@@ -172,15 +176,7 @@ def inverse_four_thirds(x):
     and exact last step, which friction has no use for, made it a quarter of
     the sub-steps' cost (about 5 and 10 ns/cell of the predictor's 22 and the
     corrector's 40 on one core)."""
-    m, scale = _cbrt_reduce(x, 1.0, _R32)
-    m, scale = _cbrt_reduce(m, scale, _R16)
-    m, scale = _cbrt_reduce(m, scale, _R8)
-    m, scale = _cbrt_reduce(m, scale, _R4)
-    m, scale = _cbrt_reduce(m, scale, _R2)
-    m, scale = _cbrt_reduce(m, scale, _R1)
-    low = m < 1.0
-    m = m * 8.0 if low else m
-    scale = scale * 2.0 if low else scale
+    m, scale = _reduce_to_octave(x, _INV_CBRT_STEPS)
     r = 1.3994427296412748 + m * (-0.5538784978606344 + m * (0.17921041448542163 + m * (
         -0.032335868983927964 + m * (0.002967073319555897 - 0.00010790352720439716 * m))))
     third = 1.0 / 3.0
