@@ -15,7 +15,8 @@ The vectoriser then also interleaves the big loops (four vector iterations
 side by side): four times the code for LLVM to compile, at no measurable
 speed on these hosts (the corrector 2074 -> 443 packed instructions, 25-36
 against 26-32 ns/cell in alternating runs on a loaded host). One vector
-iteration at a time cut the cold compile of the kernels by about 4 s.
+iteration at a time cut the corrector's cold compile from 6.2 to 4.5 s
+(numba's event recorder; the kernels' whole compile 20.2 -> 19.0 s).
 
 An LLVM option is a setting of the whole process, and the process is shared
 with Landlab components and the user's own numba kernels, so these are set
