@@ -8,10 +8,12 @@ left running. Subprocesses import this source tree, so they load the numba
 kernels from the cache the rest of the suite fills.
 """
 
+import io
 import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -271,12 +273,13 @@ def _raised_at(err):
 def test_an_uncaught_error_on_one_rank_of_a_python_script_ends_every_rank():
     # before: rank 0 waited in run_until forever
     process = _start([MPIEXEC, "-n", "2", sys.executable, "-c", _RAISE_ON_RANK_1])
-    _, err = _end(process, 300)  # a cold numba cache compiles in both ranks first
+    out, err = _end(process, 300)  # a cold numba cache compiles in both ranks first
     ended = time.time()
-    # (every assertion shows the ranks' stderr: this test failed twice in full runs
+    # (every assertion shows the ranks' output: this test failed in full runs
     # started from an empty numba cache, and passed alone, cold and warm)
-    assert process.returncode != 0, err[-3000:]
-    assert "rank 1 of 2:" in err and "RuntimeError: a failure on rank 1 only" in err, err[-3000:]
+    seen = f"stdout:\n{out[-2000:]}\nstderr:\n{err[-3000:]}"
+    assert process.returncode != 0, seen
+    assert "rank 1 of 2:" in err and "RuntimeError: a failure on rank 1 only" in err, seen
     # the job ended soon after the error, not at the 300 s timeout (a bound on a
     # loaded 2-core host: rank 0 may still be compiling when rank 1 raises)
     assert ended - _raised_at(err) < 60.0, err[-3000:]
@@ -346,3 +349,25 @@ def test_how_errors_end_the_ranks(case):
     assert aborted == (case == "interrupt in abort_on_error"), err
     if not aborted:
         assert err.count("CollectiveValueError: bed") == 2  # one traceback per rank
+
+
+def test_an_aborting_rank_waits_until_its_message_is_read():
+    # MPI_Abort ends every rank at once: what mpiexec's proxy had not read from the
+    # rank's stderr pipe yet was lost (a traceback cut after its first line)
+    from bmi_cspk.parallel.launch import _wait_until_read
+
+    r, w = os.pipe()
+    with os.fdopen(w, "w") as writer:
+        writer.write("rank 1 of 2:\n")
+        writer.flush()
+        t0 = time.monotonic()
+        _wait_until_read(writer, 0.3)  # nobody reads: it waits out its timeout
+        assert time.monotonic() - t0 >= 0.3
+        reader = threading.Timer(0.1, os.read, (r, 100))
+        reader.start()
+        t0 = time.monotonic()
+        _wait_until_read(writer, 30.0)  # read after 0.1 s: it returns then
+        assert time.monotonic() - t0 < 10.0
+        reader.join()
+    os.close(r)
+    _wait_until_read(io.StringIO(), 30.0)  # no file behind it: at once

@@ -3,9 +3,11 @@ the tile of a run configuration, and errors that end every rank."""
 
 from __future__ import annotations
 
+import array
 import contextlib
 import os
 import sys
+import time
 import traceback
 
 __all__ = ["abort_on_error", "abort_on_uncaught_error", "build_distributed_solver", "mpi_world_size"]
@@ -51,12 +53,44 @@ def build_distributed_solver(config, domain=None, *, comm=None, layout=None, roo
     return DistributedCsphTvd.from_solver(serial, comm=comm, layout=layout, root=root)
 
 
+# How long an aborting rank waits for mpiexec to take its error message.
+ABORT_DRAIN_S = 5.0
+
+
 def _abort(comm, error: BaseException, status: int) -> None:
     """Print ``error`` with this rank's number, then end every rank of the job."""
     print(f"rank {comm.rank} of {comm.size}:", file=sys.stderr)
     traceback.print_exception(error)
     sys.stderr.flush()
+    _wait_until_read(sys.stderr, ABORT_DRAIN_S)
     comm.Abort(status)
+
+
+def _wait_until_read(stream, timeout: float) -> None:
+    """Wait, up to ``timeout`` s, until the reader of ``stream`` has taken
+    all that was written to it, where ``stream`` is a pipe (mpiexec's proxy
+    forwards a rank's output through one). MPI_Abort ends every rank at
+    once, and what the proxy had not read yet was lost: the test suite saw
+    an aborting rank's traceback cut off after its first line, or missing,
+    on a loaded 2-core host. Elsewhere (a file, a terminal) it returns at
+    once."""
+    import fcntl
+    import termios
+
+    try:
+        fd = stream.fileno()
+    except (AttributeError, OSError, ValueError):
+        return
+    pending = array.array("i", [0])
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            fcntl.ioctl(fd, termios.FIONREAD, pending)
+        except OSError:
+            return
+        if pending[0] <= 0:
+            return
+        time.sleep(0.01)
 
 
 def _status(error: BaseException) -> int:
