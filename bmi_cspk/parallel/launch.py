@@ -53,8 +53,10 @@ def build_distributed_solver(config, domain=None, *, comm=None, layout=None, roo
     return DistributedCsphTvd.from_solver(serial, comm=comm, layout=layout, root=root)
 
 
-# How long an aborting rank waits for mpiexec to take its error message.
+# How long an aborting rank waits for mpiexec's proxy to read its error
+# message, and then for the proxy to pass it on to mpiexec, which prints it.
 ABORT_DRAIN_S = 5.0
+ABORT_FORWARD_S = 1.0
 
 
 def _abort(comm, error: BaseException, status: int) -> None:
@@ -63,6 +65,9 @@ def _abort(comm, error: BaseException, status: int) -> None:
     traceback.print_exception(error)
     sys.stderr.flush()
     _wait_until_read(sys.stderr, ABORT_DRAIN_S)
+    # what the proxy has read still goes on to mpiexec, over a socket: a
+    # second for that hop (an abort is the end of the job; it may take longer)
+    time.sleep(ABORT_FORWARD_S)
     comm.Abort(status)
 
 
