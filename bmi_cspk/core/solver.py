@@ -1002,7 +1002,7 @@ class CsphTvd:
             hv=fields["hv"], closed=fields["closed"],
             boundaries=dict(_boundary_specs(arrays["boundary_kinds"], arrays["boundary_q"],
                                             arrays["boundary_h"]), segments=meta.get("segments", [])),
-            # a checkpoint written before the option had the default rule
+            # a checkpoint written before the option existed stepped with the summed rule
             courant=meta["courant"], courant_rule=meta.get("courant_rule", "sum"), limiter=meta["limiter"],
             riemann=meta["riemann"],
             gravity=meta["gravity"], coriolis=meta["coriolis"], viscosity=meta["viscosity"],
