@@ -87,10 +87,10 @@ def load_tile(depth, hu, hv, bed, closed, dx, dy, g, h_dry, h0, hu0, hv0, bp, u0
 
     ``row_rate[j]`` is the largest ``1 / tau`` allowed by (26) over the wet
     cells of row j, its directions combined by the weight ``cross`` of
-    ``timestep.COURANT_RULES``: summed (``cross = 1``, the default rule), as
-    positivity of the 2-D update without the positivity factors requires,
-    ``tau <= K / max(2 (|u|/dx + |v|/dy), (|u|+c)/dx + (|v|+c)/dy)``, or the
-    faster direction alone (``cross = 0``). A direction with a single cell
+    ``timestep.COURANT_RULES``: the faster direction alone (``cross = 0``,
+    the default rule), or summed (``cross = 1``), as positivity of the 2-D
+    update without the positivity factors requires, ``tau <= K / max(2
+    (|u|/dx + |v|/dy), (|u|+c)/dx + (|v|+c)/dy)``. A direction with a single cell
     contributes nothing (``ny = 1`` is a 1-D channel). ``row_volume[j]`` is
     the row's water depth summed (``_open_row_volume``).
     """
@@ -326,25 +326,25 @@ def lagrangian_predictor(tau, start, forcing, lattice, predicted, bad):
             # The 3x3 block written out, so that the cell loop is innermost
             # and vectorises (summed by ``_block_gradient``).
             x0, y0, role0 = _static_term(h0[js, iw], bp[js, iw], closed[js, iw],
-                                                sill_sw, -dbx - dby, wx[0, 0], wy[0, 0],
-                                                eta_i, b_i)
+                                         sill_sw, -dbx - dby, wx[0, 0], wy[0, 0],
+                                         eta_i, b_i)
             x1, y1, role1 = _static_term(h0[js, ii], bp[js, ii], closed[js, ii], -math.inf,
-                                                -dby, wx[0, 1], wy[0, 1], eta_i, b_i)
+                                         -dby, wx[0, 1], wy[0, 1], eta_i, b_i)
             x2, y2, role2 = _static_term(h0[js, ie], bp[js, ie], closed[js, ie],
-                                                sill_se, dbx - dby, wx[0, 2], wy[0, 2],
-                                                eta_i, b_i)
+                                         sill_se, dbx - dby, wx[0, 2], wy[0, 2],
+                                         eta_i, b_i)
             x3, y3, role3 = _static_term(h0[jj, iw], bp[jj, iw], closed[jj, iw], -math.inf,
-                                                -dbx, wx[1, 0], wy[1, 0], eta_i, b_i)
+                                         -dbx, wx[1, 0], wy[1, 0], eta_i, b_i)
             x4, y4, role4 = _static_term(h0[jj, ie], bp[jj, ie], closed[jj, ie], -math.inf,
-                                                dbx, wx[1, 2], wy[1, 2], eta_i, b_i)
+                                         dbx, wx[1, 2], wy[1, 2], eta_i, b_i)
             x5, y5, role5 = _static_term(h0[jn, iw], bp[jn, iw], closed[jn, iw],
-                                                sill_nw, dby - dbx, wx[2, 0], wy[2, 0],
-                                                eta_i, b_i)
+                                         sill_nw, dby - dbx, wx[2, 0], wy[2, 0],
+                                         eta_i, b_i)
             x6, y6, role6 = _static_term(h0[jn, ii], bp[jn, ii], closed[jn, ii], -math.inf,
-                                                dby, wx[2, 1], wy[2, 1], eta_i, b_i)
+                                         dby, wx[2, 1], wy[2, 1], eta_i, b_i)
             x7, y7, role7 = _static_term(h0[jn, ie], bp[jn, ie], closed[jn, ie],
-                                                sill_ne, dbx + dby, wx[2, 2], wy[2, 2],
-                                                eta_i, b_i)
+                                         sill_ne, dbx + dby, wx[2, 2], wy[2, 2],
+                                         eta_i, b_i)
             gx, gy = _block_gradient((x0, x1, x2, x3, x4, x5, x6, x7), (y0, y1, y2, y3, y4, y5, y6, y7),
                                      (role0, role1, role2, role3, role4, role5, role6, role7))
             wet = h > 0.0
@@ -519,45 +519,45 @@ def lagrangian_corrector(tau, start, forcing, lattice, predicted, corrected, row
                 # and vectorises (summed by ``_block_gradient``);
                 # r_i - r_k = (r0_i - r0_k) + (d_i - d_k).
                 x0, y0, role0 = _moving_term(hp[js, iw], bp[js, iw], closed[js, iw],
-                                                    sill_sw, -dbx - dby,
-                                                    pair_ne[b, down, iw], dx + (dxi - dxp[js, iw]),
-                                                    dy + (dyi - dyp[js, iw]), wx[0, 0], wy[0, 0],
-                                                    eta_i, b_i, h_half, inv_mx, inv_my)
+                                             sill_sw, -dbx - dby,
+                                             pair_ne[b, down, iw], dx + (dxi - dxp[js, iw]),
+                                             dy + (dyi - dyp[js, iw]), wx[0, 0], wy[0, 0],
+                                             eta_i, b_i, h_half, inv_mx, inv_my)
                 x1, y1, role1 = _moving_term(hp[js, ii], bp[js, ii], closed[js, ii],
-                                                    -math.inf, -dby, pair_n[b, down, ii],
-                                                    (dxi - dxp[js, ii]), dy + (dyi - dyp[js, ii]),
-                                                    wx[0, 1], wy[0, 1], eta_i, b_i, h_half, inv_mx,
-                                                    inv_my)
+                                             -math.inf, -dby, pair_n[b, down, ii],
+                                             (dxi - dxp[js, ii]), dy + (dyi - dyp[js, ii]),
+                                             wx[0, 1], wy[0, 1], eta_i, b_i, h_half, inv_mx,
+                                             inv_my)
                 x2, y2, role2 = _moving_term(hp[js, ie], bp[js, ie], closed[js, ie],
-                                                    sill_se, dbx - dby,
-                                                    pair_nw[b, down, ie], -dx + (dxi - dxp[js, ie]),
-                                                    dy + (dyi - dyp[js, ie]), wx[0, 2], wy[0, 2],
-                                                    eta_i, b_i, h_half, inv_mx, inv_my)
+                                             sill_se, dbx - dby,
+                                             pair_nw[b, down, ie], -dx + (dxi - dxp[js, ie]),
+                                             dy + (dyi - dyp[js, ie]), wx[0, 2], wy[0, 2],
+                                             eta_i, b_i, h_half, inv_mx, inv_my)
                 x3, y3, role3 = _moving_term(hp[jj, iw], bp[jj, iw], closed[jj, iw],
-                                                    -math.inf, -dbx, pair_e[b, iw],
-                                                    dx + (dxi - dxp[jj, iw]), (dyi - dyp[jj, iw]),
-                                                    wx[1, 0], wy[1, 0], eta_i, b_i, h_half, inv_mx,
-                                                    inv_my)
+                                             -math.inf, -dbx, pair_e[b, iw],
+                                             dx + (dxi - dxp[jj, iw]), (dyi - dyp[jj, iw]),
+                                             wx[1, 0], wy[1, 0], eta_i, b_i, h_half, inv_mx,
+                                             inv_my)
                 x4, y4, role4 = _moving_term(hp[jj, ie], bp[jj, ie], closed[jj, ie],
-                                                    -math.inf, dbx, pair_e[b, ii],
-                                                    -dx + (dxi - dxp[jj, ie]), (dyi - dyp[jj, ie]),
-                                                    wx[1, 2], wy[1, 2], eta_i, b_i, h_half, inv_mx,
-                                                    inv_my)
+                                             -math.inf, dbx, pair_e[b, ii],
+                                             -dx + (dxi - dxp[jj, ie]), (dyi - dyp[jj, ie]),
+                                             wx[1, 2], wy[1, 2], eta_i, b_i, h_half, inv_mx,
+                                             inv_my)
                 x5, y5, role5 = _moving_term(hp[jn, iw], bp[jn, iw], closed[jn, iw],
-                                                    sill_nw, dby - dbx,
-                                                    pair_nw[b, up, ii], dx + (dxi - dxp[jn, iw]),
-                                                    -dy + (dyi - dyp[jn, iw]), wx[2, 0], wy[2, 0],
-                                                    eta_i, b_i, h_half, inv_mx, inv_my)
+                                             sill_nw, dby - dbx,
+                                             pair_nw[b, up, ii], dx + (dxi - dxp[jn, iw]),
+                                             -dy + (dyi - dyp[jn, iw]), wx[2, 0], wy[2, 0],
+                                             eta_i, b_i, h_half, inv_mx, inv_my)
                 x6, y6, role6 = _moving_term(hp[jn, ii], bp[jn, ii], closed[jn, ii],
-                                                    -math.inf, dby, pair_n[b, up, ii],
-                                                    (dxi - dxp[jn, ii]), -dy + (dyi - dyp[jn, ii]),
-                                                    wx[2, 1], wy[2, 1], eta_i, b_i, h_half, inv_mx,
-                                                    inv_my)
+                                             -math.inf, dby, pair_n[b, up, ii],
+                                             (dxi - dxp[jn, ii]), -dy + (dyi - dyp[jn, ii]),
+                                             wx[2, 1], wy[2, 1], eta_i, b_i, h_half, inv_mx,
+                                             inv_my)
                 x7, y7, role7 = _moving_term(hp[jn, ie], bp[jn, ie], closed[jn, ie],
-                                                    sill_ne, dbx + dby,
-                                                    pair_ne[b, up, ii], -dx + (dxi - dxp[jn, ie]),
-                                                    -dy + (dyi - dyp[jn, ie]), wx[2, 2], wy[2, 2],
-                                                    eta_i, b_i, h_half, inv_mx, inv_my)
+                                             sill_ne, dbx + dby,
+                                             pair_ne[b, up, ii], -dx + (dxi - dxp[jn, ie]),
+                                             -dy + (dyi - dyp[jn, ie]), wx[2, 2], wy[2, 2],
+                                             eta_i, b_i, h_half, inv_mx, inv_my)
                 gx, gy = _block_gradient((x0, x1, x2, x3, x4, x5, x6, x7), (y0, y1, y2, y3, y4, y5, y6, y7),
                                          (role0, role1, role2, role3, role4, role5, role6, role7))
                 real_x = (role3 == REAL_PARTICLE) & (role4 == REAL_PARTICLE)
