@@ -87,7 +87,7 @@ def _assert_scoped(calls):
 
 
 # After bmi_cspk compiled its kernels (with an empty cache, so that they really
-# compile), two user kernels, a copy of the corrector and a plain vector loop,
+# compile), two user kernels, a copy of the corrector and an integer sum loop,
 # compile as they do under LLVM's defaults set explicitly: the kernels'
 # options are not left behind. The copies of the corrector differ from ours,
 # whose cell loop is vectorised.
@@ -129,7 +129,8 @@ def test_the_kernels_llvm_options_do_not_reach_a_users_kernels(tmp_path):
     _assert_scoped(calls[:-2])
     extra = out["extra"]
     assert extra["after"] == extra["defaults"], extra
-    # measured: 443 packed ops in ours, 73 in the user's copy (numba 0.68.1, Xeon)
+    # measured: 421 packed ops in ours, 73 in the user's copy (numba 0.68.1, Xeon;
+    # 395 in ours compiled for Haswell with AVX2 only)
     assert extra["ours"][0] > 4 * extra["defaults"][0], extra
 
 
@@ -202,3 +203,27 @@ def test_tune_rejects_an_unknown_policy():
 
     with pytest.raises(ValueError, match="wait_policy: expected one of"):
         tune("passive")
+
+
+def test_a_kernel_compiled_inside_another_keeps_the_options_for_the_outer_one(monkeypatch):
+    # the inner compilation (while the outer kernel is typed) must not set LLVM's
+    # defaults back before the outer kernel's own optimisation runs
+    import numpy as np
+
+    from bmi_cspk.core import compiling
+
+    calls = []
+    monkeypatch.setattr(compiling.llvm, "set_option", lambda name, option: calls.append(option))
+
+    @compiling.sweep_kernel()
+    def inner(a):
+        return a[0] + 1.0
+
+    @compiling.sweep_kernel()
+    def outer(a):
+        return inner(a) * 2.0
+
+    assert outer(np.ones(3)) == 4.0
+    ours = [f"{name}={value}" for name, value, _ in compiling.KERNEL_LLVM_OPTIONS]
+    defaults = [f"{name}={default}" for name, _, default in compiling.KERNEL_LLVM_OPTIONS]
+    assert calls == ours + defaults

@@ -34,6 +34,11 @@ from numba.core.compiler_lock import global_compiler_lock
 
 # (option, the kernels' value, LLVM's default)
 KERNEL_LLVM_OPTIONS = (("-enable-load-in-loop-pre", "0", "1"), ("-force-vector-interleave", "1", "0"))
+# How many of these compilations are under way in this thread, one inside the
+# other (a kernel that calls another compiles it while it is being typed):
+# the options are set by the outermost and set back when it ends, not when
+# the inner one does, before the outer kernel's own optimisation.
+_nesting = [0]
 
 
 def sweep_kernel(**options):
@@ -52,11 +57,15 @@ def _with_kernel_options(compile_signature):
     @functools.wraps(compile_signature)
     def compile_with_kernel_options(sig):
         with global_compiler_lock:
-            _set(1)
+            if _nesting[0] == 0:
+                _set(1)
+            _nesting[0] += 1
             try:
                 return compile_signature(sig)
             finally:
-                _set(2)
+                _nesting[0] -= 1
+                if _nesting[0] == 0:
+                    _set(2)
     return compile_with_kernel_options
 
 
