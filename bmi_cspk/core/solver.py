@@ -792,14 +792,28 @@ class CsphTvd:
                                  f"column {i}, value {float(a[j, i])!r})")
 
     def _advance(self, tau):
-        g, hd, dx, dy = self.gravity, self.dry_depth, self.dx, self.dy
+        """One step of ``tau`` from the loaded state: the stages in order."""
+        inputs = self._substep_inputs()
+        self._predict(tau, *inputs)
+        applied_source = self._correct(tau, *inputs)
+        self._transport()
+        self._update(tau, applied_source)
+
+    def _substep_inputs(self):
+        """The sub-steps' named inputs: ``(start, forcing, lattice, predicted)``
+        (``stages``), over this solver's arrays as they are now (a caller may
+        have assigned a new friction array since the last step)."""
         fric = self.chezy if self._fric_kind == FRICTION_CHEZY else self.manning_n
         start = stages.StepStart(self._h0, self._hu0, self._hv0, self._u0, self._v0, self._bp,
                                  self._closed_u8)
         forcing = stages.Forcing(self.source, self.force_x, self.force_y, self._fric_kind, fric,
                                  self.coriolis, self.wind_stress_x, self.wind_stress_y, self.viscosity)
-        lattice = stages.Lattice(dx, dy, g, hd, self._wx, self._wy, self._mx, self._my, self._inv_hs)
-        predicted = stages.Particles(self._hp, self._dxp, self._dyp)
+        lattice = stages.Lattice(self.dx, self.dy, self.gravity, self.dry_depth, self._wx, self._wy,
+                                 self._mx, self._my, self._inv_hs)
+        return start, forcing, lattice, stages.Particles(self._hp, self._dxp, self._dyp)
+
+    def _predict(self, tau, start, forcing, lattice, predicted):
+        """Stage 1's predictor (14)-(16), its particles' halo filled."""
         stages.lagrangian_predictor(tau, start, forcing, lattice, predicted, self._bad)
         if self._any_tile(self._bad.any()):
             self._report_bad_inputs()  # raises before the state is touched
@@ -809,11 +823,14 @@ class CsphTvd:
         self._exchange(self._hp, self._dxp, self._dyp)
         self._follow_outfalls(self._hp, self._hu0, self._hv0, False)
 
+    def _correct(self, tau, start, forcing, lattice, predicted):
+        """Stage 1's corrector (17)-(20), its particles' halo filled. Returns
+        the source volume it applied [m^3]."""
         stages.lagrangian_corrector(
             tau, start, forcing, lattice, predicted,
             stages.Corrected(self._h1, self._hu1, self._hv1, self._dx1, self._dy1), self._row,
             stages.PairFactors(self._pair_e, self._pair_n, self._pair_ne, self._pair_nw))
-        applied_source = float(self._row.sum()) * dx * dy
+        applied_source = float(self._row.sum()) * self.dx * self.dy
         self._fill_stage_halo(self._h1, self._h0, 1.0, 1.0)
         self._fill_stage_halo(self._hu1, self._hu0, -1.0, 1.0)
         self._fill_stage_halo(self._hv1, self._hv0, 1.0, -1.0)
@@ -821,28 +838,36 @@ class CsphTvd:
         self._fill_halo(self._dy1, 1.0, -1.0)
         self._exchange(self._h1, self._hu1, self._hv1, self._dx1, self._dy1)
         self._follow_outfalls(self._h1, self._hu1, self._hv1, True)
+        return applied_source
 
+    def _transport(self):
+        """Stage 2: the midpoint state and the face fluxes (23)-(24), the
+        boundaries' faces set."""
         stages.midpoint_state(self._h0, self._hu0, self._hv0, self._h1, self._hu1, self._hv1,
-                              self._bp, hd, self._eta_m, self._u_m, self._v_m)
+                              self._bp, self.dry_depth, self._eta_m, self._u_m, self._v_m)
         scratch = (self._flux_inv_d, self._flux_s_eta, self._flux_s_un, self._flux_s_ut,
                    self._flux_half_db)
-        for axis, disp, h, flux in ((0, self._dx1, dx, self._fx), (1, self._dy1, dy, self._fy)):
+        for axis, disp, h, flux in ((0, self._dx1, self.dx, self._fx), (1, self._dy1, self.dy, self._fy)):
             stages.face_fluxes(axis, self._eta_m, self._u_m, self._v_m, self._bp, self._closed_p,
-                               disp, h, self._limiter_code, self._riemann_code, g, flux, scratch)
+                               disp, h, self._limiter_code, self._riemann_code, self.gravity, flux,
+                               scratch)
         if self._open_sides():
             close_outfall_inflow(self._fx, self._fy, self._edge)
         if self._inflow_sides():
             impose_inflow_discharge(self._fx, self._fy, self._h0, self._closed_u8, self._edge,
                                     self._edge_q)
 
+    def _update(self, tau, applied_source):
+        """Stage 3: the positive update (22), and the step booked."""
+        dx, dy = self.dx, self.dy
         stages.positivity_factors(tau, dx, dy, self._h1, self._closed_u8, self._fx, self._fy,
                                   self._theta)
         self._fill_theta_halo()
         self._exchange(self._theta)
         stages.limit_mass_fluxes(self._fx, self._fy, self._theta)
-        stages.apply_fluxes(tau, dx, dy, hd, self._h1, self._hu1, self._hv1, self._closed_u8,
-                            self._fx, self._fy, self._theta, self.depth, self.hu, self.hv, self._bad,
-                            self._row_volume)
+        stages.apply_fluxes(tau, dx, dy, self.dry_depth, self._h1, self._hu1, self._hv1,
+                            self._closed_u8, self._fx, self._fy, self._theta, self.depth, self.hu,
+                            self.hv, self._bad, self._row_volume)
         if self._any_tile(self._bad.any()):
             self._report_internal_failure(tau)
         inflow, outflow = stages.boundary_exchange(self._fx, self._fy, self._halo_kinds, tau, dx, dy)
