@@ -43,10 +43,11 @@ from pathlib import Path
 
 import numpy as np
 
-from bmi_cspk.core import CsphTvd, stages
+from bmi_cspk.core import stages
 from bmi_cspk.io import write_geotiff
 from bmi_cspk.run import RunSummary, Simulation, run_config
 from bmi_cspk.synthetic import PAPER_DAM_HEIGHT, circular_dam, floodplain_dem
+from bmi_cspk.warmup import compile_step_kernels
 
 __all__ = ["DemoCase", "DemoResult", "FULL", "QUICK", "case_state", "compile_kernels", "run_demo"]
 
@@ -152,8 +153,9 @@ def run_demo(directory: str | Path = "cspk_demo", *, quick: bool = False,
 def compile_kernels(case: DemoCase) -> float:
     """Compile, or load from numba's cache, the kernels a run of ``case``
     steps with: one step of a 4 x 4 grid with the case's options (the kernels
-    are compiled for the arrays' types, not their sizes). Returns the seconds
-    it took.
+    are compiled for the arrays' types, not their sizes), a first run's
+    compile split between this process and a helper
+    (``bmi_cspk.warmup.compile_step_kernels``). Returns the seconds it took.
 
     A wait longer than ``COMPILE_NOTICE_S`` is the first run's compile: a
     line on the ``bmi_cspk`` logger says so while it lasts, where the
@@ -184,12 +186,10 @@ def compile_kernels(case: DemoCase) -> float:
 
 
 def _step_small_grid(case: DemoCase) -> None:
-    """One step of a 4 x 4 pool under the case's options, with water on the
-    move: every kernel the case's run calls runs once."""
-    depth = np.full((4, 4), 1.0)
-    depth[1:3, 1:3] = 2.0
-    CsphTvd(np.zeros((4, 4)), case.dx, depth=depth, boundaries=BOUNDARIES,
-            manning_n=case.manning_n).step()
+    """One step of a small grid under the case's options: every kernel the
+    case's run calls compiles, in two processes on a first run
+    (``bmi_cspk.warmup``), or loads from the cache."""
+    compile_step_kernels({"dx": case.dx, "boundaries": BOUNDARIES, "manning_n": case.manning_n})
 
 
 # ---------------------------------------------------------------------- figures

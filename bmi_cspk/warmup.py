@@ -1,0 +1,157 @@
+"""Compile the kernels of a step in two processes at once: a first run's wait.
+
+numba compiles one function at a time in a process (under its compiler
+lock), and a step's kernels and their helpers, about seventy functions, take
+about 20 s to compile on one core of an Intel Xeon (numba 0.68.1; twice that
+on the AMD EPYC of issue 15). Two compilations in two processes run side by
+side on two cores without slowing each other (20.1 and 20.3 s, measured
+together, against 20.2 alone). So :func:`compile_step_kernels` splits a step:
+
+* this process runs the load, the predictor and stage 2 (the midpoint state
+  and the face fluxes) of one step on a small grid, which compiles their
+  kernels;
+* at its first compilation it starts a helper process (``python -m
+  bmi_cspk.warmup OPTIONS``), which runs the corrector and the update (22)
+  on a small grid of its own;
+* both save what they compile in numba's on-disk cache; this process waits
+  for the helper and then takes a whole step, loading the helper's half from
+  that cache.
+
+Nothing of the helper's is shared but the cache: a kernel loaded from it is
+the code the helper compiled, the same as this process would compile (numba
+keys the cache on the source, the signature and the CPU it compiles for, and
+the helper inherits the environment). When all the kernels are cached,
+nothing compiles, no helper starts, and the call takes a fraction of a
+second. A helper that cannot start or fails costs nothing but time: what it
+did not cache, the whole step compiles here (a ``DEBUG`` line on the
+``bmi_cspk`` logger says why).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+from numba.core import event
+
+from bmi_cspk.core import CsphTvd
+
+logger = logging.getLogger("bmi_cspk")
+
+#: The longest wait for the helper [s]: it compiles in about half the time of
+#: one process compiling all, tens of seconds on a slow host.
+HELPER_TIMEOUT_S = 600.0
+
+
+def small_solver(options: dict) -> CsphTvd:
+    """A 4 x 4 pool with water on the move under ``options`` (keyword
+    arguments of ``CsphTvd`` other than the bed and the depth). Kernels are
+    compiled for the arrays' types, not their sizes: a step of it compiles
+    what a step of any grid under these options calls."""
+    depth = np.full((4, 4), 1.0)
+    depth[1:3, 1:3] = 2.0
+    return CsphTvd(np.zeros((4, 4)), depth=depth, **options)
+
+
+def compile_helper_half(options: dict) -> None:
+    """The helper's half: the corrector (17)-(20) and the update (22) of one
+    step of ``small_solver(options)``, from its start (an all-zero tile)."""
+    solver = small_solver(options)
+    tau = 0.01
+    solver._correct(tau, *solver._substep_inputs())
+    solver._update(tau, 0.0)
+
+
+def compile_step_kernels(options: dict, *, helper: bool = True) -> None:
+    """Compile, or load from numba's cache, every kernel a step under
+    ``options`` (JSON-serialisable keyword arguments of ``CsphTvd``: numbers,
+    strings, lists and dicts) calls, and leave them loaded in this process.
+
+    With ``helper`` (and more than one CPU for this process), a cold cache's
+    compile is split with a helper process (module docstring).
+    """
+    solver = small_solver(options)
+    spawn = _HelperOnFirstCompile(options) if helper and _cpus() > 1 else None
+    if spawn is None:
+        solver.step()
+        return
+    try:
+        with event.install_listener("numba:compile", spawn):
+            solver._load()
+            tau = solver._stable_dt()
+            inputs = solver._substep_inputs()
+            solver._predict(tau, *inputs)
+            solver._transport()
+        spawn.wait()
+    finally:
+        spawn.stop()
+    solver.step()
+
+
+def _cpus() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def helper_command(options: dict) -> list[str]:
+    """The helper process's command line."""
+    return [sys.executable, "-m", "bmi_cspk.warmup", json.dumps(options)]
+
+
+class _HelperOnFirstCompile(event.Listener):
+    """Starts the helper at the first compilation it hears of (none: all
+    cached), and waits for it."""
+
+    def __init__(self, options):
+        self._options = options
+        self._process = None
+        self._started = False
+
+    def on_start(self, ev):
+        if self._started:
+            return
+        self._started = True
+        # the helper imports this package as this process does, installed or not
+        root = str(Path(__file__).resolve().parent.parent)
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
+        try:
+            self._process = subprocess.Popen(helper_command(self._options), env=env,
+                                             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                             stderr=subprocess.PIPE)
+        except OSError as error:  # inside numba's compilation: never raise from here
+            logger.debug("no helper process for the compile (%s): compiling here", error)
+
+    def on_end(self, ev):
+        pass
+
+    def wait(self):
+        if self._process is None:
+            return
+        try:
+            _, err = self._process.communicate(timeout=HELPER_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            logger.debug("the compile's helper process ran over %g s: compiling the rest here",
+                         HELPER_TIMEOUT_S)
+            return
+        if self._process.returncode != 0:
+            tail = err.decode(errors="replace").strip().splitlines()[-1:] or ["no message"]
+            logger.debug("the compile's helper process failed (exit status %d: %s): compiling "
+                         "the rest here", self._process.returncode, tail[0])
+
+    def stop(self):
+        """Ends a helper still running (this process failed or was interrupted)."""
+        if self._process is not None and self._process.poll() is None:
+            self._process.kill()
+            self._process.communicate()
+
+
+if __name__ == "__main__":
+    compile_helper_half(json.loads(sys.argv[1]))
