@@ -67,6 +67,8 @@ DX = 1.0
 DEPTH_INSIDE = 10.0
 DEPTH_OUTSIDE = 1.0
 MANNING_N = 0.03
+#: The benchmark's ``CsphTvd`` options but the bed and the depth.
+SOLVER_OPTIONS = {"dx": DX, "boundaries": "wall", "manning_n": MANNING_N}
 JSON_NAME = "cspk_bench.json"
 PNG_NAME = "cspk_bench.png"
 
@@ -104,10 +106,13 @@ GLUE_GROUP = "Python glue"
 
 # Run in a fresh interpreter: time from the first import to the end of the
 # first step on a tiny grid with the benchmark's options (same kernel types).
+# As a first run compiles: split with a helper process (``bmi_cspk.warmup``).
 _COMPILE_PROBE = f"""
 import time
 t0 = time.perf_counter()
-from bmi_cspk.bench import make_solver
+from bmi_cspk.bench import SOLVER_OPTIONS, make_solver
+from bmi_cspk.warmup import compile_step_kernels
+compile_step_kernels(SOLVER_OPTIONS)
 make_solver({MIN_SIZE}).step()
 print(time.perf_counter() - t0)
 """
@@ -124,8 +129,7 @@ def dam_break_depth(n, dx=DX):
 
 def dam_break_inputs(n, dx=DX):
     """``(args, kwargs)`` of the benchmark's ``CsphTvd``: flat bed, walls, Manning friction."""
-    return (np.zeros((n, n)), dx), {"depth": dam_break_depth(n, dx), "boundaries": "wall",
-                                   "manning_n": MANNING_N}
+    return (np.zeros((n, n)),), {"depth": dam_break_depth(n, dx), **SOLVER_OPTIONS, "dx": dx}
 
 
 def make_solver(n, dx=DX):
