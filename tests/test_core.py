@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from bmi_cspk import CsphTvd
 from bmi_cspk.core.boundaries import inflow_depth_for_discharge
@@ -606,6 +608,20 @@ def test_inverse_four_thirds_is_within_a_few_ulp_over_its_range():
     for v in x:
         exact = decimal.Decimal(float(v)) ** (decimal.Decimal(-4) / 3)
         assert abs(decimal.Decimal(inverse_four_thirds(float(v))) / exact - 1) < decimal.Decimal("1e-15"), v
+
+
+@given(st.floats(min_value=2.0**-1022, max_value=1.7e308, allow_subnormal=False))
+@settings(max_examples=500, deadline=None)
+def test_the_range_reduction_splits_any_normal_number_exactly(x):
+    # x = m 2^(3k), m in [1, 8), read from x's exponent bits; scale 2^k or 2^-k
+    from bmi_cspk.core.forces import _reduce_to_octave
+
+    m, scale = _reduce_to_octave(x, False)
+    m_inv, scale_inv = _reduce_to_octave(x, True)
+    assert m_inv == m and 1.0 <= m < 8.0
+    mantissa, k = math.frexp(scale)
+    assert mantissa == 0.5 and scale_inv == 2.0 ** -(k - 1)
+    assert math.ldexp(m, 3 * (k - 1)) == x
 
 
 def test_a_channel_keeps_its_transverse_momentum_exactly_zero():

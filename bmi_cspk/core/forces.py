@@ -32,7 +32,9 @@ stop a flow within a step but never reverse it.
 
 import math
 
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 RHO_WATER = 1000.0
 RHO_AIR = 1.225
@@ -74,46 +76,60 @@ def velocity(h, hu, h_dry):
     return hu / h if h >= h_dry else (0.0 if h <= 0.0 else thin)
 
 
-# Range-reduction steps of ``cbrt_positive``: ``(2^3k, 2^k)`` for k = 32 ... 1
-# (module constants: a power computed in the kernel would be a call there,
-# which stops the vectoriser before it is folded).
-_CBRT_STEPS = tuple((2.0 ** (3 * k), 2.0**k) for k in (32, 16, 8, 4, 2, 1))
-# The same with the root's power of two inverted, so that ``_cbrt_reduce``
-# carries ``x^(-1/3)``'s scale instead of ``x^(1/3)``'s (``inverse_four_thirds``).
-_INV_CBRT_STEPS = tuple((big, 1.0 / root) for big, root in _CBRT_STEPS)
 #: The smallest argument of ``cbrt_positive``, 2^-189.
 CBRT_MIN = 2.0**-189
+# binary64: the exponent's bits and bias, the significand's bits
+_EXPONENT_SHIFT = 52
+_EXPONENT_MASK = 0x7FF
+_EXPONENT_BIAS = 1023
+_SIGNIFICAND_MASK = (1 << 52) - 1
+# floor(n / 3) for a binary64 exponent n (-1023 ... 1024) by a multiply and a
+# shift: floor(v * 21846 / 2^16) is floor(v / 3) for 0 <= v < 10923 (the
+# error v * 1.02e-5 stays under the 1/3 that the largest fraction 2/3 leaves),
+# and v = n + 3 * 342 is never negative.
+_THIRD_MULTIPLIER = 21846
+_THIRD_SHIFT = 16
+_THIRD_OFFSET = 342
+
+
+@intrinsic
+def _float_bits(typingctx, x):
+    """The bits of a float64 as an int64: a bitcast, which vectorises (libm's
+    ``frexp`` is a call, which does not)."""
+    if x != types.float64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.IntType(64))
+    return types.int64(types.float64), codegen
+
+
+@intrinsic
+def _bits_float(typingctx, bits):
+    """The float64 whose bits are the int64 ``bits`` (``_float_bits``' inverse)."""
+    if bits != types.int64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.DoubleType())
+    return types.float64(types.int64), codegen
 
 
 @njit(**FAST)
-def _cbrt_reduce(m, scale, step):
-    """One range-reduction step of ``cbrt_positive``: with ``step = (2^3k,
-    2^k)``, ``m`` is scaled by ``2^-3k`` when above ``2^3k`` and by ``2^3k``
-    when below ``2^-3k``, its cube root ``scale`` by ``2^+-k`` (exact powers
-    of two, no rounding)."""
-    big, root = step
-    up = m >= big
-    down = m * big < 1.0
-    m = m * (1.0 / big) if up else (m * big if down else m)
-    scale = scale * root if up else (scale * (1.0 / root) if down else scale)
+def _reduce_to_octave(x, inverse):
+    """``(m, scale)`` with ``x = m 2^(3k)`` and ``m`` in ``[1, 8)``, exact, for
+    a positive normal ``x``: ``scale = 2^k`` (``x^(1/3) = scale m^(1/3)``), or
+    ``2^-k`` with ``inverse``. Read from x's bits: ``x = f 2^n`` with ``f`` in
+    ``[1, 2)``, ``k = floor(n / 3)``, ``m = f 2^(n - 3k)``. (Six compare-and-
+    scale steps by ``2^(3 * 32)`` ... ``2^3`` did this before, at 4-7 ns/cell
+    of each sub-step on one core, Intel Xeon: the same values, so the same
+    roots to the bit.)"""
+    bits = _float_bits(x)
+    n = ((bits >> _EXPONENT_SHIFT) & _EXPONENT_MASK) - _EXPONENT_BIAS
+    k = (((n + 3 * _THIRD_OFFSET) * _THIRD_MULTIPLIER) >> _THIRD_SHIFT) - _THIRD_OFFSET
+    m = _bits_float((bits & _SIGNIFICAND_MASK) | ((_EXPONENT_BIAS + n - 3 * k) << _EXPONENT_SHIFT))
+    scale = _bits_float((_EXPONENT_BIAS + (-k if inverse else k)) << _EXPONENT_SHIFT)
     return m, scale
-
-
-@njit(**FAST)
-def _reduce_to_octave(x, steps):
-    """``(m, scale)`` with ``x = m 2^(3k)`` and ``m`` in ``[1, 8)``, by exact
-    powers of two, for ``x`` in ``[2^-189, 2^189]``: ``scale = 2^k`` with
-    ``_CBRT_STEPS`` (``x^(1/3) = scale m^(1/3)``), ``2^-k`` with
-    ``_INV_CBRT_STEPS``."""
-    s32, s16, s8, s4, s2, s1 = steps
-    m, scale = _cbrt_reduce(x, 1.0, s32)
-    m, scale = _cbrt_reduce(m, scale, s16)
-    m, scale = _cbrt_reduce(m, scale, s8)
-    m, scale = _cbrt_reduce(m, scale, s4)
-    m, scale = _cbrt_reduce(m, scale, s2)
-    m, scale = _cbrt_reduce(m, scale, s1)
-    low = m < 1.0
-    return (m * 8.0 if low else m), (scale * (1.0 / s1[1]) if low else scale)
 
 
 # Veltkamp's splitting constant for binary64, 2^27 + 1
@@ -142,12 +158,12 @@ def cbrt_positive(x):
     """Cube root of ``x`` in ``[2^-189, 2^189]`` (1e-57 to 1e57) by arithmetic
     only (libm's cbrt is a call the vectoriser cannot cross, and its last bit
     differs between hosts): range reduction to ``[1, 8)`` by exact powers of
-    two, a quartic first guess (5e-3), two Halley steps (cubic convergence:
+    two (``_reduce_to_octave``, from x's exponent bits), a quartic first guess (5e-3), two Halley steps (cubic convergence:
     1e-7, then a few ulp of round-off) and a last Newton step on the residual
     ``m - y^3`` computed exactly (``two_product``). The result is within half
     an ulp and a hair of the true root on every host, so exact cubes give
     their exact root. ``x <= 0`` gives 0."""
-    m, scale = _reduce_to_octave(x, _CBRT_STEPS)
+    m, scale = _reduce_to_octave(x, False)
     # quartic fit of cbrt on [1, 8), relative error 5e-3
     y = 0.648113736 + m * (0.422924391 + m * (-0.0733267142
                                               + m * (0.00796603547 - 0.000347020774 * m)))
@@ -176,7 +192,7 @@ def inverse_four_thirds(x):
     and exact last step, which friction has no use for, made it a quarter of
     the sub-steps' cost (about 5 and 10 ns/cell of the predictor's 22 and the
     corrector's 40 on one core)."""
-    m, scale = _reduce_to_octave(x, _INV_CBRT_STEPS)
+    m, scale = _reduce_to_octave(x, True)
     r = 1.3994427296412748 + m * (-0.5538784978606344 + m * (0.17921041448542163 + m * (
         -0.032335868983927964 + m * (0.002967073319555897 - 0.00010790352720439716 * m))))
     third = 1.0 / 3.0
