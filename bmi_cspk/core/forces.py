@@ -158,8 +158,9 @@ def cbrt_positive(x):
     """Cube root of ``x`` in ``[2^-189, 2^189]`` (1e-57 to 1e57) by arithmetic
     only (libm's cbrt is a call the vectoriser cannot cross, and its last bit
     differs between hosts): range reduction to ``[1, 8)`` by exact powers of
-    two (``_reduce_to_octave``, from x's exponent bits), a quartic first guess (5e-3), two Halley steps (cubic convergence:
-    1e-7, then a few ulp of round-off) and a last Newton step on the residual
+    two (``_reduce_to_octave``, from x's exponent bits), a quartic first guess
+    (5e-3), two Halley steps (cubic convergence: 1e-7, then a few ulp of
+    round-off) and a last Newton step on the residual
     ``m - y^3`` computed exactly (``two_product``). The result is within half
     an ulp and a hair of the true root on every host, so exact cubes give
     their exact root. ``x <= 0`` gives 0."""
