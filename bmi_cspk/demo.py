@@ -36,18 +36,15 @@ from __future__ import annotations
 
 import logging
 import math
-import threading
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from bmi_cspk.core import stages
 from bmi_cspk.io import write_geotiff
 from bmi_cspk.run import RunSummary, Simulation, run_config
 from bmi_cspk.synthetic import PAPER_DAM_HEIGHT, circular_dam, floodplain_dem
-from bmi_cspk.warmup import compile_step_kernels
+from bmi_cspk.warmup import COMPILE_NOTICE_S, announced_compile, compile_step_kernels
 
 __all__ = ["DemoCase", "DemoResult", "FULL", "QUICK", "case_state", "compile_kernels", "run_demo"]
 
@@ -61,9 +58,6 @@ _ARROW_DEPTH = 0.1
 _ARROWS_ACROSS = 16
 #: The demo's sides (its config's ``boundaries``): water leaves through them.
 BOUNDARIES = "open"
-#: A wait for the kernels longer than this [s] is a compile, and the demo says
-#: so: loading all of them from numba's cache takes well under a second.
-COMPILE_NOTICE_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -157,32 +151,10 @@ def compile_kernels(case: DemoCase) -> float:
     compile split between this process and a helper
     (``bmi_cspk.warmup.compile_step_kernels``). Returns the seconds it took.
 
-    A wait longer than ``COMPILE_NOTICE_S`` is the first run's compile: a
-    line on the ``bmi_cspk`` logger says so while it lasts, where the
-    kernels are cached, and a second one how long it took.
+    A wait longer than ``COMPILE_NOTICE_S`` is the first run's compile,
+    announced on the ``bmi_cspk`` logger (``warmup.announced_compile``).
     """
-    shown = threading.Event()
-
-    def notice() -> None:
-        shown.set()
-        # (a dispatcher's stats name the folder of its cache files)
-        where = getattr(getattr(stages.lagrangian_corrector, "stats", None), "cache_path", None)
-        logger.info("compiling the numerical kernels (first run only: tens of seconds%s) ...",
-                    f"; cached in {where}" if where else "")
-
-    timer = threading.Timer(COMPILE_NOTICE_S, notice)
-    timer.daemon = True
-    start = time.perf_counter()
-    timer.start()
-    try:
-        _step_small_grid(case)
-    finally:
-        timer.cancel()
-        timer.join()
-    elapsed = time.perf_counter() - start
-    if shown.is_set():
-        logger.info("kernels compiled in %.1f s", elapsed)
-    return elapsed
+    return announced_compile(lambda: _step_small_grid(case), COMPILE_NOTICE_S)
 
 
 def _step_small_grid(case: DemoCase) -> None:

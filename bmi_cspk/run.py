@@ -216,6 +216,7 @@ from bmi_cspk.io.maps import MAPS
 from bmi_cspk.io.rain import RAIN_SERIES_KINDS, RainSeries, parse_rain_series
 from bmi_cspk.parallel.launch import mpi_world_size
 from bmi_cspk.sources import PointSources, parse_sources
+from bmi_cspk.warmup import compile_for
 
 __all__ = [
     "BUDGET_COLUMNS",
@@ -1325,6 +1326,10 @@ def _run(config, domain, solver, extra, *, resumed, progress, on_output, stop):
         if source == nc_path:
             os.replace(nc_path, previous)
     config_text = config.source.read_text(encoding="utf-8") if simulation.is_root else None
+    if not tiled:
+        # a first run's compile, split with a helper process and announced
+        # (under mpiexec every rank compiles on its first step)
+        compile_for(solver)
     with RunOutputs(simulation, nc_path, maps, config_text=config_text) as outputs:
         if previous is not None:
             outputs.keep_records(previous, records)

@@ -25,6 +25,13 @@ nothing compiles, no helper starts, and the call takes a fraction of a
 second. A helper that cannot start or fails costs nothing but time: what it
 did not cache, the whole step compiles here (a ``DEBUG`` line on the
 ``bmi_cspk`` logger says why).
+
+``cspk demo`` calls it with the demo's options before its run, and ``cspk
+run`` (serial; under ``mpiexec`` every rank compiles in its first step)
+through :func:`compile_for`, with the options of the run's own solver
+(:func:`solver_options`); both say so while a compile lasts
+(:func:`announced_compile`). A Landlab or BMI user can call
+``compile_for(solver)`` the same way before the first step.
 """
 
 from __future__ import annotations
@@ -34,18 +41,25 @@ import logging
 import os
 import subprocess
 import sys
+import threading
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 from numba.core import event
 
-from bmi_cspk.core import CsphTvd
+from bmi_cspk.core import CsphTvd, stages
 
 logger = logging.getLogger("bmi_cspk")
 
 #: The longest wait for the helper [s]: it compiles in about half the time of
 #: one process compiling all, tens of seconds on a slow host.
 HELPER_TIMEOUT_S = 600.0
+#: A wait for the kernels longer than this [s] is a compile, and
+#: ``announced_compile`` says so: loading all of them from numba's cache takes
+#: well under a second.
+COMPILE_NOTICE_S = 1.0
 
 
 def small_solver(options: dict) -> CsphTvd:
@@ -91,6 +105,65 @@ def compile_step_kernels(options: dict, *, helper: bool = True) -> None:
     finally:
         spawn.stop()
     solver.step()
+
+
+def solver_options(solver: CsphTvd) -> dict:
+    """The options of a ``small_solver`` whose step calls the kernels that a
+    step of ``solver`` calls: its cell sizes, step rule, limiter, Riemann
+    solver, friction law, gravity, Coriolis, viscosity, dry depth and the
+    specs of its four sides (JSON-serialisable). Not its segments, which are
+    placed along sides longer than a small grid's, nor its infiltration law:
+    what they add compiles in the first step of ``solver`` itself."""
+    sides = {side: spec for side, spec in solver.boundaries.items() if side != "segments"}
+    friction = ({"chezy": float(solver.chezy.max()) or 1.0} if solver.chezy is not None
+                else {"manning_n": 0.03})
+    return {"dx": solver.dx, "dy": solver.dy, "boundaries": sides, "courant_rule": solver.courant_rule,
+            "limiter": solver.limiter, "riemann": solver.riemann, "gravity": solver.gravity,
+            "coriolis": solver.coriolis, "viscosity": solver.viscosity, "dry_depth": solver.dry_depth,
+            **friction}
+
+
+def compile_for(solver: CsphTvd) -> float:
+    """``compile_step_kernels(solver_options(solver))``, announced
+    (``announced_compile``): what a run driver calls before stepping
+    ``solver``. Returns the seconds it took. Options that a small grid
+    cannot take (``ValueError``) compile nothing here: the first step of
+    ``solver`` then compiles its kernels."""
+    options = solver_options(solver)
+    try:
+        return announced_compile(lambda: compile_step_kernels(options))
+    except ValueError as error:  # from the small grid's constructor
+        logger.debug("no compile ahead of the run (%s): the first step compiles", error)
+        return 0.0
+
+
+def announced_compile(work: Callable[[], None], notice_after: float = COMPILE_NOTICE_S) -> float:
+    """Run ``work``, the compile (or cache load) of kernels, and return the
+    seconds it took. A wait longer than ``notice_after`` is a first run's
+    compile: a line on the ``bmi_cspk`` logger says so while it lasts, with
+    the folder of numba's cache, and a second one how long it took."""
+    shown = threading.Event()
+
+    def notice() -> None:
+        shown.set()
+        # (a dispatcher's stats name the folder of its cache files)
+        where = getattr(getattr(stages.lagrangian_corrector, "stats", None), "cache_path", None)
+        logger.info("compiling the numerical kernels (first run only: tens of seconds%s) ...",
+                    f"; cached in {where}" if where else "")
+
+    timer = threading.Timer(notice_after, notice)
+    timer.daemon = True
+    start = time.perf_counter()
+    timer.start()
+    try:
+        work()
+    finally:
+        timer.cancel()
+        timer.join()
+    elapsed = time.perf_counter() - start
+    if shown.is_set():
+        logger.info("kernels compiled in %.1f s", elapsed)
+    return elapsed
 
 
 def _cpus() -> int:

@@ -111,3 +111,78 @@ def test_the_helper_command_runs_this_module_with_the_options():
     command = warmup.helper_command(OPTIONS)
     assert command[:3] == [sys.executable, "-m", "bmi_cspk.warmup"]
     assert json.loads(command[3]) == OPTIONS
+
+
+def _mixed_solver():
+    """A solver whose kernels few others use: the MC limiter with HLLC, Chezy
+    friction, Coriolis, viscosity, the summed step rule, and four kinds of side."""
+    import numpy as np
+
+    from bmi_cspk.core import CsphTvd
+
+    bed = np.add.outer(np.linspace(0.0, 0.2, 6), np.linspace(0.3, 0.0, 9))
+    return CsphTvd(bed, 2.0, 1.5, depth=np.full(bed.shape, 0.5), chezy=40.0, coriolis=1e-4,
+                   viscosity=0.01, courant_rule="sum", limiter="mc", riemann="hllc",
+                   boundaries={"west": {"discharge": 0.2}, "east": "open", "north": {"depth": 0.5},
+                               "south": "wall"})
+
+
+def test_solver_options_give_a_small_solver_of_the_same_kinds():
+    s = _mixed_solver()
+    options = warmup.solver_options(s)
+    assert json.loads(json.dumps(options)) == options
+    small = warmup.small_solver(options)
+    assert small.boundaries == s.boundaries
+    for name in ("dx", "dy", "courant_rule", "limiter", "riemann", "gravity", "coriolis", "viscosity",
+                 "dry_depth", "_fric_kind"):
+        assert getattr(small, name) == getattr(s, name), name
+
+
+_RUN_AFTER_COMPILE_FOR = textwrap.dedent("""
+    import json, sys
+    from numba.core import event
+    sys.path.insert(0, sys.argv[1])
+    from test_warmup import _mixed_solver
+    from bmi_cspk import warmup
+
+    s = _mixed_solver()
+    seconds = warmup.compile_for(s)
+    compiled = event.RecordingListener()
+    with event.install_listener("numba:compile", compiled):
+        for _ in range(3):
+            s.step()
+    print(json.dumps({"seconds": seconds, "after": sorted(
+        {e.data["dispatcher"].py_func.__qualname__ for _, e in compiled.buffer if e.is_start})}))
+""")
+
+
+def test_a_solver_steps_without_compiling_after_compile_for(tmp_path):
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    done = subprocess.run([sys.executable, "-c", _RUN_AFTER_COMPILE_FOR, os.path.dirname(__file__)],
+                          env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-4000:]
+    out = json.loads(done.stdout.splitlines()[-1])
+    assert out["seconds"] > 1.0  # an empty cache: it compiled
+    assert out["after"] == [], out
+
+
+def test_cspk_run_compiles_ahead_of_its_serial_run(tmp_path, monkeypatch):
+    import numpy as np
+
+    from bmi_cspk import run
+    from bmi_cspk.io import dem_from_array, write_geotiff
+
+    seen = []
+    monkeypatch.setattr(run, "compile_for", lambda solver: seen.append(solver.n_steps) or 0.0)
+    bed = np.zeros((4, 5))
+    write_geotiff(tmp_path / "bed.tif", bed, dem_from_array(bed, 1.0, 1.0, x0=0.5, y0=0.5))
+    (tmp_path / "run.yaml").write_text("dem: bed.tif\ninitial: {depth: 0.1}\nend_time: 1.0\n"
+                                       "output: {maps: []}\n", encoding="utf-8")
+    simulation, _ = run.run_config(tmp_path / "run.yaml", progress=False)
+    assert seen == [0] and simulation.solver.n_steps > 0  # once, before the first step
+
+
+def test_options_a_small_grid_cannot_take_compile_in_the_first_step(monkeypatch):
+    s = _mixed_solver()
+    monkeypatch.setattr(warmup, "solver_options", lambda solver: {"dx": -1.0})
+    assert warmup.compile_for(s) == 0.0
