@@ -26,8 +26,9 @@ floodplain) for 60 s instead of 300 s, for tests and a first look.
 
 Before the run :func:`compile_kernels` compiles the numba kernels the run
 steps with (or loads them from numba's cache), on a grid of a few cells with
-the case's options. The first run on a machine compiles them, which takes
-tens of seconds; when that wait passes ``COMPILE_NOTICE_S`` the demo says so
+the case's options. The first run on a machine compiles them, split between
+two processes (``bmi_cspk.warmup``): 10-12 s on a 2-core Intel Xeon, 18-21 s
+in one process; when that wait passes ``COMPILE_NOTICE_S`` the demo says so
 on the ``bmi_cspk`` logger, and how long it took once they are ready. Loading
 them from the cache takes a fraction of a second and says nothing.
 """

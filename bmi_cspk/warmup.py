@@ -148,7 +148,7 @@ def announced_compile(work: Callable[[], None], notice_after: float = COMPILE_NO
         shown.set()
         # (a dispatcher's stats name the folder of its cache files)
         where = getattr(getattr(stages.lagrangian_corrector, "stats", None), "cache_path", None)
-        logger.info("compiling the numerical kernels (first run only: tens of seconds%s) ...",
+        logger.info("compiling the numerical kernels (first run only: 10-40 s%s) ...",
                     f"; cached in {where}" if where else "")
 
     timer = threading.Timer(notice_after, notice)
