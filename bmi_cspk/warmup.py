@@ -41,6 +41,7 @@ import logging
 import os
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Callable
@@ -86,11 +87,14 @@ def compile_step_kernels(options: dict, *, helper: bool = True) -> None:
     ``options`` (JSON-serialisable keyword arguments of ``CsphTvd``: numbers,
     strings, lists and dicts) calls, and leave them loaded in this process.
 
-    With ``helper`` (and more than one CPU for this process), a cold cache's
-    compile is split with a helper process (module docstring).
+    With ``helper``, more than one CPU for this process and a Python
+    interpreter to start (not a frozen application, whose executable is the
+    application), a cold cache's compile is split with a helper process
+    (module docstring).
     """
     solver = small_solver(options)
-    spawn = _HelperOnFirstCompile(options) if helper and _cpus() > 1 else None
+    alone = _cpus() < 2 or getattr(sys, "frozen", False)
+    spawn = None if alone or not helper else _HelperOnFirstCompile(options)
     if spawn is None:
         solver.step()
         return
@@ -186,6 +190,9 @@ class _HelperOnFirstCompile(event.Listener):
         self._options = options
         self._process = None
         self._started = False
+        # a file, not a pipe: a helper with more to say than a pipe holds
+        # would wait for this process to read it
+        self._stderr = None
 
     def on_start(self, ev):
         if self._started:
@@ -196,9 +203,10 @@ class _HelperOnFirstCompile(event.Listener):
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
         try:
+            self._stderr = tempfile.TemporaryFile()
             self._process = subprocess.Popen(helper_command(self._options), env=env,
                                              stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                             stderr=subprocess.PIPE)
+                                             stderr=self._stderr)
         except OSError as error:  # inside numba's compilation: never raise from here
             logger.debug("no helper process for the compile (%s): compiling here", error)
 
@@ -209,12 +217,14 @@ class _HelperOnFirstCompile(event.Listener):
         if self._process is None:
             return
         try:
-            _, err = self._process.communicate(timeout=HELPER_TIMEOUT_S)
+            self._process.wait(timeout=HELPER_TIMEOUT_S)
         except subprocess.TimeoutExpired:
             logger.debug("the compile's helper process ran over %g s: compiling the rest here",
                          HELPER_TIMEOUT_S)
             return
         if self._process.returncode != 0:
+            self._stderr.seek(0)
+            err = self._stderr.read()
             tail = err.decode(errors="replace").strip().splitlines()[-1:] or ["no message"]
             logger.debug("the compile's helper process failed (exit status %d: %s): compiling "
                          "the rest here", self._process.returncode, tail[0])
@@ -223,7 +233,9 @@ class _HelperOnFirstCompile(event.Listener):
         """Ends a helper still running (this process failed or was interrupted)."""
         if self._process is not None and self._process.poll() is None:
             self._process.kill()
-            self._process.communicate()
+            self._process.wait()
+        if self._stderr is not None:
+            self._stderr.close()
 
 
 if __name__ == "__main__":

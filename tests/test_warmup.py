@@ -91,14 +91,16 @@ def test_nothing_to_compile_starts_no_helper(monkeypatch):
     warmup.compile_step_kernels(OPTIONS)
 
 
-@pytest.mark.parametrize("cpus", [1, 2])
-def test_one_cpu_compiles_alone(monkeypatch, cpus):
+@pytest.mark.parametrize("cpus, frozen", [(1, False), (2, False), (2, True)])
+def test_one_cpu_or_a_frozen_application_compiles_alone(monkeypatch, cpus, frozen):
     started = []
     monkeypatch.setattr(warmup, "_cpus", lambda: cpus)
+    if frozen:  # as PyInstaller sets it: sys.executable is the application
+        monkeypatch.setattr(sys, "frozen", True, raising=False)
     monkeypatch.setattr(warmup, "_HelperOnFirstCompile",
                         lambda options: started.append(options) or _NoHelper())
     warmup.compile_step_kernels(OPTIONS)
-    assert started == ([] if cpus == 1 else [OPTIONS])
+    assert started == ([] if cpus == 1 or frozen else [OPTIONS])
 
 
 class _NoHelper(warmup._HelperOnFirstCompile):
