@@ -17,6 +17,15 @@ together, against 20.2 alone). So :func:`compile_step_kernels` splits a step:
   for the helper and then takes a whole step, loading the helper's half from
   that cache.
 
+The two halves share small serial helpers, which both may compile and write
+to the cache at once: numba writes each file whole and then renames it, and
+both write the same entries. They share no parallel kernel (tested): numba
+caches one in two files tied by an id new in each compilation, and two
+processes writing them at once can leave a mismatched pair that crashes the
+process loading it (numba/numba#10128). The one parallel kernel both call,
+the volume's ``open_water_rows`` in the solver's constructor, this process
+compiles before it starts the helper, which then loads it.
+
 Nothing of the helper's is shared but the cache: a kernel loaded from it is
 the code the helper compiled, the same as this process would compile (numba
 keys the cache on the source, the signature and the CPU it compiles for, and
@@ -92,6 +101,8 @@ def compile_step_kernels(options: dict, *, helper: bool = True) -> None:
     application), a cold cache's compile is split with a helper process
     (module docstring).
     """
+    # constructed before the helper can start: its parallel kernel is then
+    # cached when the helper's constructor calls it (module docstring)
     solver = small_solver(options)
     alone = _cpus() < 2 or getattr(sys, "frozen", False)
     spawn = None if alone or not helper else _HelperOnFirstCompile(options)

@@ -81,6 +81,53 @@ def test_a_cold_compile_shares_the_step_with_a_helper_and_a_failed_helper_costs_
     assert split["digest"] == alone["digest"]
 
 
+# Which parallel kernels a half compiles from an empty cache, past the small
+# grid's construction (which this process has done, and cached, before the
+# helper starts).
+_HALF = textwrap.dedent("""
+    import json, sys
+    from numba.core import event
+    from bmi_cspk import warmup
+
+    options, half = json.loads(sys.argv[1]), sys.argv[2]
+    constructed = event.RecordingListener()
+    with event.install_listener("numba:compile", constructed):
+        warmup.small_solver(options)
+    compiled = event.RecordingListener()
+    with event.install_listener("numba:compile", compiled):
+        if half == "helper":
+            warmup.compile_helper_half(options)
+        else:
+            s = warmup.small_solver(options)
+            s._load()
+            tau = s._stable_dt()
+            inputs = s._substep_inputs()
+            s._predict(tau, *inputs)
+            s._transport()
+    def parallel(recording):
+        return {e.data["dispatcher"].py_func.__qualname__ for _, e in recording.buffer
+                if e.is_start and e.data["dispatcher"].targetoptions.get("parallel")}
+    print(json.dumps(sorted(parallel(compiled) - parallel(constructed))))
+""")
+
+
+def test_the_two_halves_never_compile_one_parallel_kernel_at_once(tmp_path):
+    # numba's cache of a parallel kernel is two files tied by an id new in each
+    # compilation; two processes writing them at once can leave a mismatched
+    # pair that crashes the process loading it (numba/numba#10128)
+    running = {half: subprocess.Popen([sys.executable, "-c", _HALF, json.dumps(OPTIONS), half],
+                                      env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / half)),
+                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+               for half in ("helper", "this")}
+    halves = {}
+    for half, process in running.items():
+        out, err = process.communicate(timeout=600)
+        assert process.returncode == 0, err[-4000:]
+        halves[half] = set(json.loads(out.splitlines()[-1]))
+    assert set(HELPERS_KERNELS) <= halves["helper"] and set(OWN_KERNELS) <= halves["this"]
+    assert halves["helper"].isdisjoint(halves["this"]), halves
+
+
 def test_nothing_to_compile_starts_no_helper(monkeypatch):
     warmup.compile_step_kernels(OPTIONS)  # compiled or loaded: in memory from now on
 
