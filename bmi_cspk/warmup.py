@@ -82,6 +82,17 @@ def small_solver(options: dict) -> CsphTvd:
     return CsphTvd(np.zeros((4, 4)), depth=depth, **options)
 
 
+def compile_own_half(solver: CsphTvd) -> None:
+    """This process's half: the load, the predictor (14)-(16) and stage 2 of
+    one step of ``solver`` (a ``small_solver``), without the update, so its
+    state stays as it was."""
+    solver._load()
+    tau = solver._stable_dt()
+    inputs = solver._substep_inputs()
+    solver._predict(tau, *inputs)
+    solver._transport()
+
+
 def compile_helper_half(options: dict) -> None:
     """The helper's half: the corrector (17)-(20) and the update (22) of one
     step of ``small_solver(options)``, from its start (an all-zero tile)."""
@@ -111,11 +122,7 @@ def compile_step_kernels(options: dict, *, helper: bool = True) -> None:
         return
     try:
         with event.install_listener("numba:compile", spawn):
-            solver._load()
-            tau = solver._stable_dt()
-            inputs = solver._substep_inputs()
-            solver._predict(tau, *inputs)
-            solver._transport()
+            compile_own_half(solver)
         spawn.wait()
     finally:
         spawn.stop()
@@ -124,18 +131,16 @@ def compile_step_kernels(options: dict, *, helper: bool = True) -> None:
 
 def solver_options(solver: CsphTvd) -> dict:
     """The options of a ``small_solver`` whose step calls the kernels that a
-    step of ``solver`` calls: its cell sizes, step rule, limiter, Riemann
-    solver, friction law, gravity, Coriolis, viscosity, dry depth and the
-    specs of its four sides (JSON-serialisable). Not its segments, which are
-    placed along sides longer than a small grid's, nor its infiltration law:
-    what they add compiles in the first step of ``solver`` itself."""
+    step of ``solver`` calls: its scalar options (cell sizes, step, limiter,
+    Riemann solver, gravity, Coriolis, viscosity, dry depth), its friction law
+    and the specs of its four sides (JSON-serialisable). Not its segments,
+    which are placed along sides longer than a small grid's, nor its
+    infiltration law: what they add compiles in the first step of ``solver``
+    itself."""
     sides = {side: spec for side, spec in solver.boundaries.items() if side != "segments"}
     friction = ({"chezy": float(solver.chezy.max()) or 1.0} if solver.chezy is not None
                 else {"manning_n": 0.03})
-    return {"dx": solver.dx, "dy": solver.dy, "boundaries": sides, "courant_rule": solver.courant_rule,
-            "limiter": solver.limiter, "riemann": solver.riemann, "gravity": solver.gravity,
-            "coriolis": solver.coriolis, "viscosity": solver.viscosity, "dry_depth": solver.dry_depth,
-            **friction}
+    return {**solver._scalar_options(), "boundaries": sides, **friction}
 
 
 def compile_for(solver: CsphTvd) -> float:

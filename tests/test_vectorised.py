@@ -31,14 +31,11 @@ _COUNT = textwrap.dedent("""
     from bmi_cspk import bench, warmup
     from bmi_cspk.core import fluxes, stages
 
-    # the stages that call these kernels, on a small grid (warmup.small_solver)
+    # the stages that call these kernels, on a small grid: the warm-up's own
+    # half (the predictor, the fluxes) and the corrector
     s = warmup.small_solver(bench.SOLVER_OPTIONS)
-    s._load()
-    tau = s._stable_dt()
-    inputs = s._substep_inputs()
-    s._predict(tau, *inputs)
-    s._correct(tau, *inputs)
-    s._transport()
+    warmup.compile_own_half(s)
+    s._correct(0.01, *s._substep_inputs())
 
     def packed(dispatcher):
         asm = "\\n".join(dispatcher.inspect_asm().values())

@@ -98,12 +98,7 @@ _HALF = textwrap.dedent("""
         if half == "helper":
             warmup.compile_helper_half(options)
         else:
-            s = warmup.small_solver(options)
-            s._load()
-            tau = s._stable_dt()
-            inputs = s._substep_inputs()
-            s._predict(tau, *inputs)
-            s._transport()
+            warmup.compile_own_half(warmup.small_solver(options))
     def parallel(recording):
         return {e.data["dispatcher"].py_func.__qualname__ for _, e in recording.buffer
                 if e.is_start and e.data["dispatcher"].targetoptions.get("parallel")}
