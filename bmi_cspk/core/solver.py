@@ -424,6 +424,14 @@ class CsphTvd:
         self._any_inflow = bool(((faces == DISCHARGE) | (faces == SUPERCRITICAL)).any())
         self._any_characteristic = bool((self._edge >= DISCHARGE).any())
 
+    def _scalar_options(self):
+        """The constructor's options that are numbers or names, as keyword
+        arguments: what a checkpoint keeps of them, and a warm-up's small grid
+        takes (``bmi_cspk.warmup.solver_options``)."""
+        return dict(dx=self.dx, dy=self.dy, courant=self.courant, courant_rule=self.courant_rule,
+                    limiter=self.limiter, riemann=self.riemann, gravity=self.gravity,
+                    coriolis=self.coriolis, viscosity=self.viscosity, dry_depth=self.dry_depth)
+
     @property
     def courant_rule(self) -> str:
         """How (26) combines the directions' rates (read-only: the kernels get
@@ -966,11 +974,7 @@ class CsphTvd:
             return None
         shape = fields[0].shape
         meta = dict(format=CHECKPOINT_FORMAT, version=CHECKPOINT_VERSION, shape=list(shape),
-                    dx=self.dx, dy=self.dy, courant=self.courant, courant_rule=self.courant_rule,
-                    limiter=self.limiter,
-                    riemann=self.riemann, gravity=self.gravity, coriolis=self.coriolis,
-                    viscosity=self.viscosity, dry_depth=self.dry_depth,
-                    friction=_FRICTION_NAMES[self._fric_kind],
+                    **self._scalar_options(), friction=_FRICTION_NAMES[self._fric_kind],
                     segments=[segment.as_mapping() for segment in self._segments],
                     infiltration=None if law is None else dict(model=law.model, **law.options))
         arrays = dict(zip(per_cell, fields))
