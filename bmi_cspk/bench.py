@@ -22,7 +22,8 @@ stages, friction on). For each ``N`` the benchmark reports
 
 Once per run it also measures the JIT compile time (cold, in a subprocess
 with an empty ``NUMBA_CACHE_DIR``; cached, in a second subprocess reusing
-it) and profiles one size stage by stage. Results go to ``cspk_bench.json``
+it), profiles one size stage by stage, and bounds what a strip-fused step
+could gain on this host (``fusion_ceiling``). Results go to ``cspk_bench.json``
 and ``cspk_bench.png`` (rate against ``N``) in ``--output``.
 
 By default each size runs ``2**24`` cell updates (at least 3 steps), so the
@@ -81,6 +82,18 @@ LINEARITY_TOLERANCE = 0.2
 MEMORY_BAR = 200.0  # bytes of working memory per cell
 COMPILE_COLD_BAR = 15.0
 COMPILE_CACHED_BAR = 2.0
+# The fusion ceiling (``fusion_ceiling``): the stage profile at a size whose
+# working arrays fill at most this share of the threads' L2 caches, net of the
+# per-step cost of a tiny grid, against the profiled size.
+CEILING_L2_SHARE = 0.75
+CEILING_TINY_N = MIN_SIZE
+CEILING_TINY_STEPS = 400
+CEILING_REPEATS = 3  # per size, interleaved; the fastest of each kernel counts
+ASSUMED_L2_BYTES = 2**20  # per core, where sysfs does not say
+# The passes that only stream arrays between the stages (a strip-fused step
+# would keep their arrays in cache), against the sub-steps and face fluxes.
+LIGHT_PASSES = ("load_tile", "midpoint_state", "positivity_factors", "limit_mass_fluxes",
+                "apply_fluxes")
 
 # Stage kernels of ``CsphTvd._advance``/``_load``/``_stable_dt`` and the group
 # each one is reported in. ``face_fluxes`` is split by its ``axis`` argument.
@@ -388,7 +401,7 @@ def _compile_probe(env):
 
 
 # ---------------------------------------------------------------- profile
-def stage_profile(n, steps, bandwidth_bytes=REFERENCE_BYTES):
+def stage_profile(n, steps, bandwidth_bytes=REFERENCE_BYTES, threaded=False):
     """Wall time of each stage kernel over ``steps`` steps at size ``n``.
 
     The kernels are wrapped in place (the ``stages`` module attributes and the
@@ -398,12 +411,13 @@ def stage_profile(n, steps, bandwidth_bytes=REFERENCE_BYTES):
     the rest: argument marshalling, reductions, the step's own Python), and
     per sweeping kernel the bytes of the arrays it was passed, an upper
     estimate of its memory traffic, as an effective bandwidth, next to the
-    ``reference_bandwidth`` of a ``bandwidth_bytes`` copy.
+    ``reference_bandwidth`` of a ``bandwidth_bytes`` copy. ``threaded``: on
+    all numba threads even below the solver's ``SERIAL_BELOW_CELLS``.
     """
     solver = make_solver(n)
     solver.step()
     kernels = {}
-    with _timed_kernels(solver, kernels):
+    with _timed_kernels(solver, kernels), _threaded_below(threaded):
         wall0 = time.perf_counter()
         for _ in range(steps):
             solver.step()
@@ -430,6 +444,113 @@ def stage_profile(n, steps, bandwidth_bytes=REFERENCE_BYTES):
             "ns_per_cell": 1e9 * total / steps / cells, "groups": per_group, "kernels": per_kernel,
             "reference_bandwidth_gb_per_s": reference_bandwidth(bandwidth_bytes),
             "reference_bytes": bandwidth_bytes}
+
+
+@contextlib.contextmanager
+def _threaded_below(threaded):
+    """Small grids stepped on all threads, as large ones are (``threaded``)."""
+    from bmi_cspk.core import solver as solver_module
+
+    if not threaded:
+        yield
+        return
+    cells = solver_module.SERIAL_BELOW_CELLS
+    solver_module.SERIAL_BELOW_CELLS = 0
+    try:
+        yield
+    finally:
+        solver_module.SERIAL_BELOW_CELLS = cells
+
+
+def fusion_ceiling(n, cell_updates=PROFILE_CELL_UPDATES, repeats=CEILING_REPEATS):
+    """What a strip-fused step could gain at size ``n`` on this host.
+
+    Fusing the stages per strip of rows keeps a strip's arrays in the cores'
+    L2 caches between the stages; it saves memory traffic, not arithmetic.
+    Its gain is therefore at most what the same step gains when the whole
+    tile fits those caches: the stage profile at ``n`` against the same
+    problem at ``n_small``, whose working arrays fill ``CEILING_L2_SHARE``
+    of the threads' L2 caches (``l2_cache_bytes`` per core), both on all
+    threads and net of the per-step cost at ``n_tiny`` (kernel launches,
+    the step's Python; a fused step would save that too, and it is reported
+    on its own). Each size is profiled ``repeats`` times, interleaved, and
+    the fastest time of each kernel counts (the host's speed drifts).
+
+    Returns ``n, n_small, n_tiny``, the L2 bytes per core (``l2_assumed``
+    where sysfs did not say), the overhead per step [us], each kernel's net
+    ns/cell at both sizes, their sums over the sweeping kernels and over the
+    light passes (``LIGHT_PASSES``), the step's net ns/cell at ``n`` and
+    ``fused_step_ns_per_cell``, the same step with its sweeping kernels at
+    their cost at ``n_small`` (the halo fills and the Python glue, which
+    grow as ``N``, not ``N^2``, as at ``n``), and ``ceiling``, the ratio of
+    the two: the largest speed-up fusion could give. None where ``n`` is
+    too small to have a smaller size.
+    """
+    import numba
+
+    threads = numba.get_num_threads()
+    l2 = l2_cache_bytes()
+    per_core = l2 or ASSUMED_L2_BYTES
+    solver = make_solver(n)
+    per_cell = sum(a["nbytes"] for a in working_arrays(solver)) / (n * n)
+    del solver
+    n_small = min(n // 2, int(math.sqrt(CEILING_L2_SHARE * threads * per_core / per_cell)))
+    n_tiny = CEILING_TINY_N
+    if n_small <= n_tiny:
+        return None
+    sizes = {"large": n, "small": n_small, "tiny": n_tiny}
+    steps = {key: CEILING_TINY_STEPS if key == "tiny" else default_steps(m, cell_updates)
+             for key, m in sizes.items()}
+    best = {key: {} for key in sizes}
+    for _ in range(repeats):
+        for key, m in sizes.items():
+            prof = stage_profile(m, steps[key], bandwidth_bytes=2**20, threaded=True)
+            times = {k["kernel"]: k["ms_per_step"] * 1e-3 for k in prof["kernels"]}
+            times["step"] = prof["ms_per_step"] * 1e-3
+            for name, t in times.items():
+                best[key][name] = min(best[key].get(name, math.inf), t)
+
+    def net(key, name):
+        return 1e9 * (best[key].get(name, 0.0) - best["tiny"].get(name, 0.0)) / sizes[key] ** 2
+
+    kernels = sorted(set(best["large"]) - {"step"}, key=lambda k: -net("large", k))
+    out = {"n": n, "n_small": n_small, "n_tiny": n_tiny, "threads": threads,
+           "l2_bytes_per_core": per_core, "l2_assumed": l2 is None,
+           "working_bytes_per_cell": per_cell,
+           "overhead_us_per_step": 1e6 * best["tiny"]["step"],
+           "kernels": [{"kernel": k, "ns_per_cell": net("large", k),
+                        "small_ns_per_cell": net("small", k)} for k in kernels]}
+    sweeps = [k for k in kernels if k.partition(" ")[0] in SWEEP_KERNELS]
+    for key in ("large", "small"):
+        prefix = "" if key == "large" else "small_"
+        out[f"{prefix}sweep_ns_per_cell"] = sum(net(key, k) for k in sweeps)
+        out[f"{prefix}light_ns_per_cell"] = sum(net(key, k) for k in LIGHT_PASSES)
+    # The halo fills and the Python glue grow as N, not N^2: a fused step
+    # keeps them as they are at n.
+    out["step_ns_per_cell"] = net("large", "step")
+    out["fused_step_ns_per_cell"] = out["step_ns_per_cell"] - (
+        out["sweep_ns_per_cell"] - out["small_sweep_ns_per_cell"])
+    out["ceiling"] = out["step_ns_per_cell"] / out["fused_step_ns_per_cell"]
+    return out
+
+
+def l2_cache_bytes(cpu_dir=Path("/sys/devices/system/cpu/cpu0/cache")):
+    """One core's L2 cache [bytes] as sysfs gives it, or None."""
+    for index in sorted(cpu_dir.glob("index*")):
+        try:
+            if ((index / "level").read_text().strip() == "2"
+                    and (index / "type").read_text().strip() in ("Unified", "Data")):
+                return cache_size_bytes((index / "size").read_text())
+        except (OSError, ValueError):
+            return None
+    return None
+
+
+def cache_size_bytes(text):
+    """``"2048K"``, ``"1M"`` or ``"524288"`` (sysfs) in bytes."""
+    text = text.strip().upper()
+    scale = {"K": 2**10, "M": 2**20, "G": 2**30}.get(text[-1:], 1)
+    return int(text[:-1] if scale > 1 else text) * scale
 
 
 @contextlib.contextmanager
@@ -703,6 +824,19 @@ def format_report(record, table=True):
                      f"{prof['reference_bandwidth_gb_per_s']:.1f} GB/s):")
         lines += [f"    {k['kernel']:<24} {k['ms_per_step']:9.2f} ms {k['share']:6.1%} "
                   f"{_fmt(k['gb_per_s'], '6.2f')} GB/s" for k in prof["kernels"]]
+    ceil = record.get("fusion_ceiling")
+    if ceil:
+        lines.append(
+            f"Fusion ceiling at N = {ceil['n']} (the most a strip-fused step could gain here): "
+            f"the sweeping kernels take {ceil['sweep_ns_per_cell']:.1f} ns/cell, and "
+            f"{ceil['small_sweep_ns_per_cell']:.1f} at N = {ceil['n_small']}, whose "
+            f"{ceil['working_bytes_per_cell'] * ceil['n_small'] ** 2 / 2**20:.1f} MiB of working "
+            f"arrays fit {ceil['threads']} x {ceil['l2_bytes_per_core'] / 2**20:g} MiB of L2"
+            f"{' (assumed)' if ceil['l2_assumed'] else ''} (both net of the "
+            f"{ceil['overhead_us_per_step']:.0f} us per step at N = {ceil['n_tiny']}); the light "
+            f"passes {ceil['light_ns_per_cell']:.1f} and {ceil['small_light_ns_per_cell']:.1f}. "
+            f"Step {ceil['step_ns_per_cell']:.1f} -> {ceil['fused_step_ns_per_cell']:.1f} ns/cell "
+            f"with every sweep cache-resident: at most {ceil['ceiling']:.2f}x")
     lines.append("Bars:")
     for b in record["bars"]:
         verdict = {True: "PASS", False: "FAIL", None: "not measured"}[b["passed"]]
@@ -733,6 +867,11 @@ DEFINITIONS = {
                                   "(solver copies of the inputs, all its arrays, transients)",
     "rss_increase_bytes_per_cell": "peak RSS over construction, the warm-up step and the first "
                                    "timed block minus RSS before (inputs already built) / cells",
+    "fusion_ceiling": "each kernel's ns/cell at the profiled size n and at n_small, whose "
+                      "working arrays fit the L2 caches, both on all threads and net of the "
+                      "per-step cost at n_tiny; ceiling = the step at n over the same step with "
+                      "its sweeping kernels at their n_small cost: the most a strip-fused step "
+                      "(which saves traffic, not arithmetic) could gain",
     "compile": "seconds from the first import to the end of the first step on an 8 x 8 grid, "
                "each in a fresh interpreter",
 }
@@ -793,6 +932,8 @@ def run_benchmark(sizes=DEFAULT_SIZES, steps=None, sim_time=None, threads=None, 
     record["profile"] = stage_profile(
         n_prof, default_steps(n_prof, budget if quick else PROFILE_CELL_UPDATES),
         bandwidth_bytes=2**20 if quick else REFERENCE_BYTES)
+    record["fusion_ceiling"] = fusion_ceiling(
+        n_prof, budget if quick else PROFILE_CELL_UPDATES, repeats=1 if quick else CEILING_REPEATS)
     record["compile"] = None if quick else compile_times(threads)
     record["loadavg"]["end"] = os.getloadavg()[0]
     record["machine"] = machine_info()

@@ -146,3 +146,59 @@ def test_block_plan_cuts_steps_into_near_equal_parts():
     assert bench._block_plan(7, 5) == [2, 2, 1, 1, 1]
     assert bench._block_plan(3, 5) == [1, 1, 1]
     assert sum(bench._block_plan(2**24 // 256**2, 5)) == 2**24 // 256**2
+
+
+def test_fusion_ceiling_is_consistent(quick_record):
+    c = quick_record["fusion_ceiling"]
+    n = quick_record["profile"]["n"]
+    assert c["n"] == n and c["n_tiny"] == bench.CEILING_TINY_N < c["n_small"] <= n // 2
+    assert c["l2_bytes_per_core"] > 0 and c["threads"] >= 1 and c["overhead_us_per_step"] > 0.0
+    kernels = {k["kernel"]: k for k in c["kernels"]}
+    assert {"lagrangian_corrector", "face_fluxes (x)", "face_fluxes (y)"} <= set(kernels)
+    assert set(bench.LIGHT_PASSES) <= set(kernels)
+    for prefix in ("", "small_"):
+        assert c[f"{prefix}light_ns_per_cell"] == pytest.approx(
+            sum(kernels[k][f"{prefix}ns_per_cell"] for k in bench.LIGHT_PASSES))
+        assert c[f"{prefix}sweep_ns_per_cell"] == pytest.approx(sum(
+            k[f"{prefix}ns_per_cell"] for name, k in kernels.items()
+            if name.partition(" ")[0] in bench.SWEEP_KERNELS))
+    # the halo fills and the glue kept as at n, the sweeps at their small-tile cost
+    assert c["fused_step_ns_per_cell"] == pytest.approx(
+        c["step_ns_per_cell"] - c["sweep_ns_per_cell"] + c["small_sweep_ns_per_cell"])
+    assert c["ceiling"] == pytest.approx(c["step_ns_per_cell"] / c["fused_step_ns_per_cell"])
+    assert "Fusion ceiling at N = 32" in bench.format_report(quick_record)
+
+
+def test_fusion_ceiling_needs_a_size_with_a_smaller_one():
+    assert bench.fusion_ceiling(2 * bench.CEILING_TINY_N, repeats=1) is None
+
+
+def test_small_grids_are_profiled_on_all_threads_on_request():
+    from bmi_cspk.core import solver
+
+    cells = solver.SERIAL_BELOW_CELLS
+    with bench._threaded_below(True):
+        assert solver.SERIAL_BELOW_CELLS == 0
+    with bench._threaded_below(False):
+        assert solver.SERIAL_BELOW_CELLS == cells
+    with pytest.raises(RuntimeError), bench._threaded_below(True):
+        raise RuntimeError
+    assert solver.SERIAL_BELOW_CELLS == cells
+
+
+@pytest.mark.parametrize("text, size", [("2048K", 2**21), ("1M", 2**20), ("524288\n", 2**19)])
+def test_cache_sizes_as_sysfs_writes_them(text, size):
+    assert bench.cache_size_bytes(text) == size
+
+
+def test_l2_cache_from_sysfs(tmp_path):
+    for name, level, kind, size in (("index0", "1", "Data", "48K"), ("index1", "1", "Instruction", "32K"),
+                                    ("index2", "2", "Unified", "1280K"), ("index3", "3", "Unified", "30M")):
+        d = tmp_path / name
+        d.mkdir()
+        for field, value in (("level", level), ("type", kind), ("size", size)):
+            (d / field).write_text(value + "\n")
+    assert bench.l2_cache_bytes(tmp_path) == 1280 * 2**10
+    assert bench.l2_cache_bytes(tmp_path / "missing") is None
+    (tmp_path / "index2" / "size").unlink()
+    assert bench.l2_cache_bytes(tmp_path) is None
