@@ -477,7 +477,8 @@ def fusion_ceiling(n, cell_updates=PROFILE_CELL_UPDATES, repeats=CEILING_REPEATS
     the fastest time of each kernel counts (the host's speed drifts).
 
     Returns ``n, n_small, n_tiny``, the L2 bytes per core (``l2_assumed``
-    where sysfs did not say), the overhead per step [us], each kernel's net
+    where sysfs did not say), the working bytes per cell at ``n`` and of the
+    whole small tile, the overhead per step [us], each kernel's net
     ns/cell at both sizes, their sums over the sweeping kernels and over the
     light passes (``LIGHT_PASSES``), the step's net ns/cell at ``n`` and
     ``fused_step_ns_per_cell``, the same step with its sweeping kernels at
@@ -498,6 +499,8 @@ def fusion_ceiling(n, cell_updates=PROFILE_CELL_UPDATES, repeats=CEILING_REPEATS
     n_tiny = CEILING_TINY_N
     if n_small <= n_tiny:
         return None
+    # its own halo is a larger share of a small tile: counted, not scaled from n's
+    small_bytes = sum(a["nbytes"] for a in working_arrays(make_solver(n_small)))
     sizes = {"large": n, "small": n_small, "tiny": n_tiny}
     steps = {key: CEILING_TINY_STEPS if key == "tiny" else default_steps(m, cell_updates)
              for key, m in sizes.items()}
@@ -516,7 +519,7 @@ def fusion_ceiling(n, cell_updates=PROFILE_CELL_UPDATES, repeats=CEILING_REPEATS
     kernels = sorted(set(best["large"]) - {"step"}, key=lambda k: -net("large", k))
     out = {"n": n, "n_small": n_small, "n_tiny": n_tiny, "threads": threads,
            "l2_bytes_per_core": per_core, "l2_assumed": l2 is None,
-           "working_bytes_per_cell": per_cell,
+           "working_bytes_per_cell": per_cell, "small_working_bytes": small_bytes,
            "overhead_us_per_step": 1e6 * best["tiny"]["step"],
            "kernels": [{"kernel": k, "ns_per_cell": net("large", k),
                         "small_ns_per_cell": net("small", k)} for k in kernels]}
@@ -830,7 +833,7 @@ def format_report(record, table=True):
             f"Fusion ceiling at N = {ceil['n']} (the most a strip-fused step could gain here): "
             f"the sweeping kernels take {ceil['sweep_ns_per_cell']:.1f} ns/cell, and "
             f"{ceil['small_sweep_ns_per_cell']:.1f} at N = {ceil['n_small']}, whose "
-            f"{ceil['working_bytes_per_cell'] * ceil['n_small'] ** 2 / 2**20:.1f} MiB of working "
+            f"{ceil['small_working_bytes'] / 2**20:.1f} MiB of working "
             f"arrays fit {ceil['threads']} x {ceil['l2_bytes_per_core'] / 2**20:g} MiB of L2"
             f"{' (assumed)' if ceil['l2_assumed'] else ''} (both net of the "
             f"{ceil['overhead_us_per_step']:.0f} us per step at N = {ceil['n_tiny']}); the light "

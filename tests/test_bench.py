@@ -153,6 +153,8 @@ def test_fusion_ceiling_is_consistent(quick_record):
     n = quick_record["profile"]["n"]
     assert c["n"] == n and c["n_tiny"] == bench.CEILING_TINY_N < c["n_small"] <= n // 2
     assert c["l2_bytes_per_core"] > 0 and c["threads"] >= 1 and c["overhead_us_per_step"] > 0.0
+    # the small tile's own arrays, its halo included, fit the threads' L2 caches
+    assert 0 < c["small_working_bytes"] <= c["threads"] * c["l2_bytes_per_core"]
     kernels = {k["kernel"]: k for k in c["kernels"]}
     assert {"lagrangian_corrector", "face_fluxes (x)", "face_fluxes (y)"} <= set(kernels)
     assert set(bench.LIGHT_PASSES) <= set(kernels)
